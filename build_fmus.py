@@ -137,6 +137,27 @@ def stage_script(script: Path, staging: Path, bundle: str) -> Path:
     return staged
 
 
+def stage_reduced_model(cls, staging: Path) -> Path:
+    """The folder ``reduced_models`` an FMU class with ``ships_reduced_model`` carries in
+    its resources: the reduced model of its default parameters, made exactly as its
+    initialisation would (an instance of the class builds it; the file comes from the
+    reduced-model cache, so it is computed once per parameter set and trackcore version).
+    Returns the folder (staging/<class>/reduced_models)."""
+    folder = staging / cls.__name__ / "reduced_models"
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    _, info = cls(instance_name=f"{cls.__name__}-build")._build()
+    source = info.get("reduced_model_file")
+    if not source or not Path(source).is_file():
+        raise RuntimeError(f"{cls.__name__}: the reduced model of the default parameters was not written to the "
+                           f"reduced-model cache (is $TRACKCORE_CACHE or ~/.cache writable?)")
+    shutil.copy2(source, folder / Path(source).name)
+    print(f"{cls.__name__}: ships {Path(source).name} ({info['n_states']} states, "
+          f"{'read from the cache' if info.get('reduced_model_cache') == 'hit' else 'reduced'} in "
+          f"{time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+    return folder
+
+
 def fmu_scripts(only=None) -> list[Path]:
     """The FMU scripts in fmus/ (optionally only those whose slave class is in ``only``)."""
     scripts = sorted(p for p in SCRIPTS.glob("*.py") if not p.name.startswith("_"))
@@ -170,7 +191,8 @@ def build(dest: Path = SCRIPTS, only=None, package: Path = PACKAGE) -> list[Buil
                 t0 = time.perf_counter()
                 staged = stage_script(script, staging, bundle)
                 cls = _slave_class(staged)
-                path = FmuBuilder.build_FMU(staged, dest=dest, project_files=files,
+                extra = [stage_reduced_model(cls, staging)] if getattr(cls, "ships_reduced_model", False) else []
+                path = FmuBuilder.build_FMU(staged, dest=dest, project_files=files + extra,
                                             documentation_folder=staging / "documentation",
                                             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
                 built.append(BuiltFmu(cls.__name__, Path(path), cls.model, script, time.perf_counter() - t0))

@@ -8,10 +8,11 @@ at h = 1e-5 s, beside the paper's numbers.
 Each model runs in a fresh Python process (so that peak memory, ``ru_maxrss``, is its
 own and nothing is cached in memory), timing ``registry.receptance`` on 400 log-spaced
 frequencies 10 Hz - 2 kHz *including the model build*.  Model 5 (``fe3d_ballast``) runs
-with an empty reduced-model cache (cold: build + Krylov reduction + 400 reduced solves)
+with an empty reduced-model cache (cold: build + Arnoldi reduction + 400 reduced solves,
+``--workers`` processes factorising expansion points in parallel, default 2)
 and then again in a second process with the cache it left (warm), on the registry
 default mesh and on a mesh of the paper's size (~179k dof, ``PAPER_SIZE_MESH``), the
-latter with a direct-solve check of the reduced model at 3 frequencies (not timed).
+latter with a direct-solve check of the reduced model at ``CHECK_HZ`` (not timed).
 The Python baseline RSS (interpreter + numpy/scipy imported) is printed for reference.
 FMU columns: from ``benchmarks/fmu_benchmark.py``'s measurement (plain fmpy loop) for the
 FMUs that ``build_fmus.py`` builds.  Prints a table; asserts nothing.
@@ -38,7 +39,11 @@ FMU_NAMES = {"two_dof": "TwoDofTrack", "fe2d": "FE2DTrack", "fe3d_rigid_sleeper"
              "fe3d_flexible_sleeper": "FE3DFlexibleSleeperTrack", "fe3d_ballast": "FE3DBallastTrack"}
 
 
-def child(name: str, options: dict, check: int) -> dict:
+#: Frequencies [Hz] of the direct-solve check of the paper-size Model 5 (none is an expansion point).
+CHECK_HZ = (37.0, 230.0, 490.0, 700.0, 1330.0, 1650.0)
+
+
+def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
     """In this (fresh) process: time registry.receptance on 400 frequencies, build included."""
     import resource
     import time
@@ -58,8 +63,9 @@ def child(name: str, options: dict, check: int) -> dict:
         t0 = time.perf_counter()
         system = ballast.build(p, **options)
         t_build = time.perf_counter() - t0
-        red = ballast.reduced_model(p, system=system, progress=lambda d: progress.append(
-            (d["n_factorizations"], round(d["shift_hz"]), d["order"], round(d["elapsed_s"], 1))), **options)
+        red = ballast.reduced_model(p, system=system, workers=workers, progress=lambda d: progress.append(
+            (d["n_factorizations"], round(d["shift_hz"]), d["order"], round(d["elapsed_s"], 1)))
+            if d.get("stage") == "added" else None, **options)
         h = red.receptance(f)[:, 0, 0]
         total = time.perf_counter() - t0
         dof = system.n_dofs
@@ -68,11 +74,15 @@ def child(name: str, options: dict, check: int) -> dict:
                      factorization_s=red.info.get("factorization_time_s"), solve_s=red.info.get("solve_time_s"),
                      progress=progress)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        extra["worker_peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        extra["workers"] = workers
+        extra["estimate"] = red.info.get("estimate")
         if check:
-            idx = np.linspace(0, f.size - 1, check).astype(int)
-            d = system.direct_receptance(f[idx])[:, 0, 0]
-            extra["check_max_rel_error"] = float(np.max(np.abs(h[idx] - d) / np.abs(d)))
-            extra["check_hz"] = [float(x) for x in f[idx]]
+            fc = np.array(CHECK_HZ)
+            d = system.direct_receptance(fc)[:, 0, 0]
+            hc = red.receptance(fc)[:, 0, 0]
+            extra["check_max_rel_error"] = float(np.max(np.abs(hc - d) / np.abs(d)))
+            extra["check_hz"] = [float(x) for x in fc]
     else:
         spec = registry.get_model(name)
         t0 = time.perf_counter()
@@ -84,12 +94,12 @@ def child(name: str, options: dict, check: int) -> dict:
     return dict(name=name, dof=dof, time_s=total, peak_mb=peak, baseline_mb=base, **extra)
 
 
-def run_child(name, options=None, check=0, cache_dir=None) -> dict:
+def run_child(name, options=None, check=0, cache_dir=None, workers=1) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     if cache_dir is not None:
         env["TRACKCORE_CACHE"] = str(cache_dir)
     out = subprocess.run([sys.executable, __file__, "--child", name, "--options", json.dumps(options or {}),
-                          "--check", str(check)], capture_output=True, text=True, env=env)
+                          "--check", str(check), "--workers", str(workers)], capture_output=True, text=True, env=env)
     if out.returncode != 0:
         raise RuntimeError(f"{name} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -118,12 +128,14 @@ def main(argv=None) -> int:
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--options", default="{}", help=argparse.SUPPRESS)
     ap.add_argument("--check", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--workers", type=int, default=2,
+                    help="processes factorising Model 5's expansion points in parallel (default 2: both cores)")
     ap.add_argument("--only", nargs="+", default=None)
     ap.add_argument("--no-fmu", action="store_true", help="skip the FMU columns")
     ap.add_argument("--no-paper-size", action="store_true", help="skip Model 5 at the paper's mesh size")
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child, json.loads(args.options), args.check)))
+        print(json.dumps(child(args.child, json.loads(args.options), args.check, args.workers)))
         return 0
 
     from trackcore import registry
@@ -133,11 +145,11 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="table5_cache_") as cache:
         for name in names:
             if name == "fe3d_ballast":
-                cold = run_child(name, cache_dir=cache)
+                cold = run_child(name, cache_dir=cache, workers=args.workers)
                 warm = run_child(name, cache_dir=cache)
                 rows.append(("fe3d_ballast (default mesh)", cold, warm))
                 if not args.no_paper_size:
-                    cold = run_child(name, PAPER_SIZE_MESH, check=3, cache_dir=cache)
+                    cold = run_child(name, PAPER_SIZE_MESH, check=1, cache_dir=cache, workers=args.workers)
                     warm = run_child(name, PAPER_SIZE_MESH, cache_dir=cache)
                     rows.append(("fe3d_ballast (paper-size mesh)", cold, warm))
             else:
@@ -167,7 +179,9 @@ def main(argv=None) -> int:
     for label, r, _ in rows:
         if "order" in r:
             print(f"{label}: build {r['build_s']:.1f} s, reduction order {r['order']} from {r['n_factorizations']} "
-                  f"factorisations ({r['factorization_s']:.1f} s factorising, {r['solve_s']:.1f} s in moment solves); "
+                  f"factorisations with {r['workers']} worker process(es) (summed over them: "
+                  f"{r['factorization_s']:.1f} s factorising, {r['solve_s']:.1f} s in Arnoldi steps), "
+                  f"error estimate {r['estimate']:.1e}, peak memory of a worker {r['worker_peak_mb']:.0f} MB; "
                   + (f"check vs direct solves at {', '.join(f'{x:.0f}' for x in r['check_hz'])} Hz: "
                      f"max rel. error {r['check_max_rel_error']:.1e}; " if "check_hz" in r else "")
                   + f"shifts (n, Hz, order, s): {r['progress']}")

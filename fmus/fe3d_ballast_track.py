@@ -5,13 +5,15 @@ sleepers on a brick-element ballast layer, as a half track about the centre line
 Input ``wheel_force`` [N, positive pressing the rail down] on each rail; outputs
 ``rail_displacement`` [m, positive down] and ``rail_velocity`` [m/s] under it.  All
 behaviour is in ``trackcore.fmi.TrackSlave``.  The model's own reduction
-(``BallastTrackSystem.reduce``: ``trackcore.models.ballast.reduced_model``, a second-order
-Krylov loop made for 10^5 dofs with a disk cache keyed by the parameters,
-``$TRACKCORE_CACHE`` or ~/.cache/trackcore) is what ``trackcore.reduction.state_space_model``
-calls for it (passive and stable by congruence, poles checked).  First initialisation
-for a parameter set: about a minute (build ~5 s + reduction ~45 s on this 2-core machine); later ones, in any process, read
-the cache (build of the full system ~5 s, which the FMU still does to validate the
-parameters and name the signals).  Built by ``build_fmus.py``.
+(``BallastTrackSystem.reduce``: ``trackcore.models.ballast.reduced_model``, rational
+Arnoldi, ``trackcore.reduction.arnoldi_reduce``, made for 10^5 dofs) is what
+``trackcore.reduction.state_space_model`` calls for it (passive and stable by
+congruence, poles checked).  The FMU ships the reduced model of its default parameters
+(resources/reduced_models/, written by ``build_fmus.py``): initialisation with the
+defaults builds the full system (~3 s, to validate the parameters) and reads it.  Other
+parameter values are reduced at initialisation (~25-35 s on this 2-core machine for the
+default mesh) and cached on disk (``$TRACKCORE_CACHE`` or ~/.cache/trackcore), so a
+later initialisation with them, in any process, reads the cache.
 """
 import importlib
 
@@ -29,4 +31,5 @@ class FE3DBallastTrack(fmi.TrackSlave):
         "sleeper_poisson_ratio", "sleeper_shear_coefficient", "ballast_correction_factor", "ballast_density",
         "ballast_poisson_ratio", "ballast_top_half_width", "ballast_bottom_half_width", "ballast_height")
     reduce = True
+    ships_reduced_model = True
     signals = (("wheel_force",), ("rail_displacement",))

@@ -19,6 +19,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from trackcore import registry
 from trackcore.models import fe2d, two_dof
 from trackcore.parameters import ParameterError, TrackParameters
 from trackcore.reduction import ReducedSystem, receptance_error, reduce_system, splu_factorize, state_space_model
@@ -304,3 +305,70 @@ def test_factorisation_hook_and_memory_limit():
     gc.collect()
     assert len(alive) <= 3
     assert receptance_error(red.receptance(GRID), system.receptance(GRID)).max() <= 0.01
+
+
+# ---------------------------------------------------------------------- second strategy: arnoldi_reduce
+def test_arnoldi_reduce_meets_its_tolerance_against_the_full_model():
+    """Model 2 (1,125 dofs) by rational Arnoldi: against the full model's sparse
+    frequency response at all 400 grid frequencies (independent of the reduction) the
+    error is below the tolerance 1e-3 and below the method's own estimate (which
+    measures the smaller model on 3/4 of the Arnoldi vectors: measured 5e-9 vs 1.1e-6);
+    the reduced matrices are symmetric, M_r and K_r positive definite, C_r >= 0
+    (passive by congruence), L_r = B_r^T."""
+    from trackcore.reduction import arnoldi_reduce
+
+    system = registry.build_system("fe2d")
+    f = log_frequencies()
+    red = arnoldi_reduce(system, tolerance=1e-3)
+    assert red.info["converged"] and red.info["estimate"] <= 1e-3
+    err = receptance_error(red.receptance(f), system.receptance(f)).max()
+    assert err < 1e-3 and err <= red.info["estimate"]
+    m, c, k = (a.toarray() for a in (red.mass, red.damping, red.stiffness))
+    for a in (m, c, k):
+        np.testing.assert_allclose(a, a.T, rtol=0, atol=1e-12 * np.abs(a).max())
+    assert np.linalg.eigvalsh(m).min() > 0 and np.linalg.eigvalsh(k).min() > 0
+    assert np.linalg.eigvalsh(c).min() >= 0
+    np.testing.assert_allclose(red.output_matrix, red.input_matrix.T, rtol=0, atol=0)
+
+
+def test_arnoldi_reduce_two_inputs_and_workers_do_not_change_the_result():
+    """Model 3 (2,250 dofs, two wheel forces): the 2x2 receptance within 1e-3 of the
+    full model's (per-entry measure of receptance_error) at 100 grid frequencies; two
+    worker processes give exactly the same reduced model (the rounds do not depend on
+    the number of workers)."""
+    from trackcore.reduction import arnoldi_reduce
+
+    system = registry.build_system("fe3d_rigid_sleeper")
+    f = log_frequencies(10.0, 2000.0, 100)
+    one = arnoldi_reduce(system, tolerance=1e-3, steps=30)
+    assert one.input_matrix.shape[1] == 2
+    assert receptance_error(one.receptance(f), system.receptance(f)).max() < 1e-3
+    two = arnoldi_reduce(system, tolerance=1e-3, steps=30, workers=2)
+    np.testing.assert_array_equal(two.stiffness.toarray(), one.stiffness.toarray())
+    np.testing.assert_array_equal(two.receptance(f), one.receptance(f))
+
+
+@pytest.mark.parametrize("kwargs,name", [
+    (dict(steps=2), "steps"), (dict(workers=0), "workers"), (dict(tolerance=0.0), "tolerance"),
+    (dict(f_min=3000.0), "f_min"), (dict(initial_frequencies=(-5.0,)), "initial_frequencies"),
+    (dict(static_steps=1.5), "static_steps"),
+])
+def test_arnoldi_reduce_rejects_bad_settings(kwargs, name):
+    """Bad settings raise ParameterError naming the setting."""
+    from trackcore.reduction import arnoldi_reduce
+
+    with pytest.raises(ParameterError, match=name):
+        arnoldi_reduce(registry.build_system("two_dof"), **kwargs)
+
+
+def test_default_workers_reads_the_environment(monkeypatch):
+    """1 unless $TRACKCORE_WORKERS says otherwise; a bad value is a ParameterError."""
+    from trackcore.reduction import default_workers
+
+    monkeypatch.delenv("TRACKCORE_WORKERS", raising=False)
+    assert default_workers() == 1
+    monkeypatch.setenv("TRACKCORE_WORKERS", "2")
+    assert default_workers() == 2
+    monkeypatch.setenv("TRACKCORE_WORKERS", "two")
+    with pytest.raises(ParameterError, match="TRACKCORE_WORKERS"):
+        default_workers()

@@ -52,6 +52,7 @@ import re
 import sys
 import time
 from collections import OrderedDict
+from pathlib import Path
 from typing import ClassVar
 from xml.etree.ElementTree import Element, SubElement
 
@@ -68,7 +69,11 @@ from .statespace import ZohStepper
 # Everything the slaves use is imported here, eagerly: hosts often delete an FMU's
 # extracted resources after freeing it, and a later FMU of the same bundle reuses the
 # modules already in sys.modules, so nothing may be imported lazily from the bundle.
+from .models import ballast as _ballast
 from .reduction import state_space_model
+
+#: Folder of an FMU's resources holding the reduced models it ships.
+SHIPPED_MODELS_FOLDER = "reduced_models"
 
 __all__ = [
     "TrackSlave",
@@ -201,7 +206,11 @@ class TrackSlave(Fmi2Slave):
       signals: optional ``(input_names, displacement_output_names)`` of the model, to
         avoid building its default system only to learn them (large models); checked
         against the built model at initialisation;
-      default_experiment: pythonfmu ``DefaultExperiment`` (step size!).
+      default_experiment: pythonfmu ``DefaultExperiment`` (step size!);
+      ships_reduced_model: True for a model whose reduction is slow (Model 5):
+        build_fmus.py puts the reduced model of the default parameters into the FMU's
+        resources (``reduced_models/``), which initialisation then reads instead of
+        reducing again; other parameter values are reduced (and cached) as usual.
     Class attributes ``description``, ``author``, ``version``, ``license`` go into the
     model description.
     """
@@ -212,6 +221,7 @@ class TrackSlave(Fmi2Slave):
     reduce: ClassVar[bool] = False
     signals: ClassVar[tuple[tuple[str, ...], tuple[str, ...]] | None] = None
     reduction_defaults: ClassVar[dict] = {"reduction_f_max": 2000.0, "reduction_tolerance": 0.01}
+    ships_reduced_model: ClassVar[bool] = False
 
     author = "trackcore"
     license = "MIT"
@@ -242,6 +252,10 @@ class TrackSlave(Fmi2Slave):
         super().__init__(**kwargs)
         if not self.model:
             raise TypeError(f"{type(self).__name__} must set the registry model name 'model'")
+        if self.ships_reduced_model and self.resources:
+            shipped = Path(self.resources) / SHIPPED_MODELS_FOLDER
+            if shipped.is_dir():
+                _ballast.add_cache_directory(shipped)
         spec = registry.get_model(self.model)
         if not spec.is_system:
             raise TypeError(f"model {self.model!r} is analytical: an FMU needs a system model")
@@ -438,7 +452,8 @@ class TrackSlave(Fmi2Slave):
         info = dict(n_dofs=system.n_dofs, n_states=stepper.n_states, system_s=t1 - t0, state_space_s=t2 - t1,
                     modal_s=t3 - t2, total_s=t3 - t0, cached=False,
                     method=ss.info.get("method", "exact state space"),
-                    error_estimate=ss.info.get("max_error_estimate"))
+                    error_estimate=ss.info.get("max_error_estimate"),
+                    reduced_model_cache=ss.info.get("cache"), reduced_model_file=ss.info.get("cache_path"))
         _MODEL_CACHE[key] = (copy.deepcopy(stepper), dict(info))
         while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
             _MODEL_CACHE.popitem(last=False)
@@ -465,6 +480,8 @@ class TrackSlave(Fmi2Slave):
         what = info["method"]
         if info["error_estimate"]:
             what += f", estimated receptance error {100 * info['error_estimate']:.2f} %"
+        if info.get("reduced_model_cache") == "hit":
+            what += f", reduced model read from {info['reduced_model_file']}"
         if info["cached"]:
             self.log(f"{self.instance_name}: model {self.model!r} ({info['n_dofs']} dofs -> {info['n_states']} "
                      f"states, {what}) taken from this process's cache in "

@@ -165,3 +165,20 @@ def libcosim_run(fmu_path: str, force, step_size: float, start_values: dict | No
         execution.step()
         out.append(observer.last_real_values(index, out_refs))
     return dict(outputs=out, status=str(execution.status()))
+
+
+def initialise_and_report(fmu_path: str, start_values: dict | None = None) -> dict:
+    """Instantiate and initialise (with logging on); report the log, n_states and the
+    seconds the initialisation took."""
+    import time
+
+    messages = []
+    s = _session(fmu_path, messages)
+    try:
+        t0 = time.perf_counter()
+        s.initialise(start_values)
+        seconds = time.perf_counter() - t0
+        n_states = s.fmu.getInteger([s.vr["n_states"]])[0]
+    finally:
+        s.close()
+    return dict(messages=messages, n_states=int(n_states), seconds=seconds)

@@ -77,7 +77,7 @@ from ..system import SecondOrderSystem
 from . import fe2d, fe3d
 
 __all__ = ["OPTIONS", "BallastMesh", "ballast_mesh", "sleeper_half_node_positions", "build",
-           "ballast_damping_coefficient", "BallastTrackSystem", "krylov_reduce", "reduced_model", "splu_banded",
+           "ballast_damping_coefficient", "BallastTrackSystem", "reduced_model", "add_cache_directory", "splu_banded",
            "cache_directory"]
 
 #: Model 5 options: name -> (default, description).
@@ -192,6 +192,28 @@ def _check_interface(interface):
         raise ParameterError(f"interface must be 'bonded' or 'smooth', got {interface!r}")
 
 
+def _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n):
+    """Ballast stiffness and mass T^T K_e T, T^T M_e T summed over the hexahedra
+    (sparse CSR, n x n).  The elements are translates of one cell, so the element
+    matrices are those of the cell repeated; fixed dofs (coefficient 0) go to a dummy
+    index n that is cut off; K and M share one index sort as the real and imaginary
+    parts of one complex matrix."""
+    ce = mesh.cell_elements
+    n_el = mesh.elements.shape[0]
+    dm = brick.hexahedron_dof_map(mesh.elements)
+    tg = np.where(coef[dm] != 0, target[dm], n).astype(np.int32)  # (n_el, 24)
+    cf = coef[dm]
+    cell = np.arange(n_el) % ce
+    data = (ke_cell + 1j * me_cell)[cell] * (cf[:, :, None] * cf[:, None, :])
+    rows = np.broadcast_to(tg[:, :, None], data.shape).ravel()
+    cols = np.broadcast_to(tg[:, None, :], data.shape).ravel()
+    a = sp.coo_matrix((data.ravel(), (rows, cols)), shape=(n + 1, n + 1)).tocsr()[:n, :n]
+    a.sum_duplicates()
+    k = sp.csr_matrix((a.data.real.copy(), a.indices, a.indptr), shape=(n, n))
+    m = sp.csr_matrix((a.data.imag.copy(), a.indices, a.indptr), shape=(n, n))
+    return k, m
+
+
 def build(params: TrackParameters, *, n_sleepers: int = 67, elements_per_span: int = 8,
           load_position: str = "sleeper", ends: str = "free", absorbing_length: float = 4.0,
           absorbing_damping: float = 4.0e5, absorbing_exponent: float = 2.0,
@@ -278,20 +300,7 @@ def build(params: TrackParameters, *, n_sleepers: int = 67, elements_per_span: i
     ke_cell = brick.hexahedron_stiffness(xyz, e_b, p.ballast_poisson_ratio)
     me_cell = brick.hexahedron_mass(xyz, p.ballast_density)
     n_el = mesh.elements.shape[0]
-    reps = -(-n_el // mesh.cell_elements)
-    dm = brick.hexahedron_dof_map(mesh.elements)
-    tg, cf = target[dm], coef[dm]                   # (n_el, 24)
-    keep_e = cf != 0
-    ke = np.tile(ke_cell, (reps, 1, 1))[:n_el]
-    me = np.tile(me_cell, (reps, 1, 1))[:n_el]
-    scale = cf[:, :, None] * cf[:, None, :]
-    pair = keep_e[:, :, None] & keep_e[:, None, :]
-    rows = np.broadcast_to(tg[:, :, None], scale.shape)[pair]
-    cols = np.broadcast_to(tg[:, None, :], scale.shape)[pair]
-    s = scale[pair]
-    k_bal = sp.coo_matrix((ke[pair] * s, (rows, cols)), shape=(n, n)).tocsr()
-    m_bal = sp.coo_matrix((me[pair] * s, (rows, cols)), shape=(n, n)).tocsr()
-    del ke, me, scale, pair, rows, cols, s
+    k_bal, m_bal = _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n)
 
     # ---------------------------------------------------------------- track part
     eye = sp.identity(n_sleepers, format="csr")
@@ -362,7 +371,7 @@ def build(params: TrackParameters, *, n_sleepers: int = 67, elements_per_span: i
 
 # ====================================================================== fast frequency response
 #: Version of the reduction recipe below; part of the cache key.
-REDUCTION_VERSION = "ballast-krylov-1"
+REDUCTION_VERSION = "ballast-arnoldi-1"
 
 
 def splu_banded(matrix):
@@ -387,203 +396,43 @@ def splu_banded(matrix):
     return solve
 
 
-def krylov_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: float = 2000.0,
-                  tolerance: float = 1e-3, moments: int = 6, max_shifts: int = 24, grid_points: int = 400,
-                  residual_points: int = 32, factorize=None, progress=None):
-    """Second-order rational Krylov (one-sided Galerkin, structure preserving) reduction
-    of a large system, with an error control that costs no extra solves.
-
-    The basis and projection are those of :func:`trackcore.reduction.reduce_system`
-    (moments of Z(w)^{-1} B at expansion frequencies w_j: Z_j r_0 = B,
-    Z_j r_1 = -Z'_j r_0, Z_j r_k = -Z'_j r_{k-1} + M r_{k-2}, Z' = i C - 2 w_j M, real
-    and imaginary parts M-orthonormalised; passive and stable by congruence).  What
-    differs is the greedy loop, made for 10^5 dofs: reduce_system estimates the error
-    by one solve per test frequency and pass (100-400 solves a pass), which on a
-    34,516-dof Model 5 mesh (0.2 m across) took 89 of its 109 s (20 s in factorisations).
-    Here:
-
-    * the next expansion frequency is where the Galerkin residual
-      R(w) = B - Z(w) V x_r(w), scaled by diag(K)^{-1/2}, is largest on
-      ``residual_points`` grid frequencies (products with K V, M V, C V only, no solve);
-    * the loop stops when adding an expansion point changes the reduced receptance by
-      less than ``tolerance`` (relative, :func:`trackcore.reduction.receptance_error`)
-      at every one of the ``grid_points`` log-spaced frequencies f_min..f_max.
-
-    The converged model must then be checked against direct solves (the studies and
-    benchmarks do, at a sample of frequencies).  ``progress(dict)`` is called after
-    each expansion point.  Returns a :class:`trackcore.reduction.ReducedSystem` (no
-    basis kept) whose ``info`` has shifts_hz, order, n_factorizations, last_change,
-    converged, timings."""
-    import time
-
-    import scipy.linalg as sla
-
-    from ..reduction import ReducedSystem, receptance_error
-    from ..system import log_frequencies
-
-    t0 = time.perf_counter()
-    factorize = factorize or splu_banded
-    n = system.n_dofs
-    ops = {"K": system.stiffness.tocsr(), "M": system.mass.tocsr(), "C": system.damping.tocsr()}
-    if system.hysteretic_stiffness is not None:
-        ops["Kh"] = system.hysteretic_stiffness.tocsr()
-    B = system.input_matrix
-    L = system.output_matrix
-    if not np.allclose(L, B.T):
-        raise ValueError("krylov_reduce needs collocated inputs and outputs (L = B^T)")
-    f_grid = log_frequencies(f_min, f_max, grid_points)
-    w_grid = 2 * np.pi * f_grid
-    res_idx = np.unique(np.round(np.linspace(0, grid_points - 1, residual_points)).astype(int))
-    scale = 1.0 / np.sqrt(ops["K"].diagonal())
-    cap = 64
-    V = np.empty((n, cap))
-    PV = {k: np.empty((n, cap)) for k in ops}
-    r = 0
-    t_fact = 0.0
-    t_solve = 0.0
-
-    def add(vectors):
-        nonlocal V, PV, r, cap
-        X = np.asarray(vectors, dtype=float)
-        M = ops["M"]
-        mx = M @ X
-        nrm = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, mx), 0.0))
-        ok = nrm > 0
-        X = X[:, ok] / nrm[ok]
-        for _ in range(2):                                         # CGS2 against V, then within the block
-            if r:
-                X = X - V[:, :r] @ (PV["M"][:, :r].T @ X)
-            g = X.T @ (M @ X)
-            lam, q = np.linalg.eigh(0.5 * (g + g.T))
-            keep = lam > 1e-10
-            X = X @ (q[:, keep] / np.sqrt(lam[keep]))
-        k = X.shape[1]
-        if r + k > cap:
-            cap = max(r + k, 2 * cap)
-            V = np.concatenate([V[:, :r], np.empty((n, cap - r))], axis=1)
-            PV = {key: np.concatenate([a[:, :r], np.empty((n, cap - r))], axis=1) for key, a in PV.items()}
-        V[:, r:r + k] = X
-        for key, op in ops.items():
-            PV[key][:, r:r + k] = op @ X
-        grow = {}
-        for key in ops:                                            # projected matrices, new rows/columns only
-            a = np.zeros((r + k, r + k))
-            a[:r, :r] = red_acc[key]
-            col = V[:, :r + k].T @ PV[key][:, r:r + k]
-            a[:, r:] = col
-            a[r:, :] = col.T
-            grow[key] = a
-        red_acc.update(grow)
-        r += k
-        return k
-
-    red_acc = {k: np.zeros((0, 0)) for k in ops}
-
-    def reduced():
-        return {k: 0.5 * (a + a.T) for k, a in red_acc.items()}, V[:, :r].T @ B
-
-    def reduced_response(red, br, w):
-        """x_r(w) (nw, r, m): through the eigenvectors of the first-order form
-        (O(r) per frequency) when they are well conditioned, else dense solves."""
-        k = red["K"] + (1j * red["Kh"] if "Kh" in red else 0)
-        mc = sla.cho_factor(red["M"])
-        nr = k.shape[0]
-        a = np.block([[np.zeros((nr, nr)), np.eye(nr)], [-sla.cho_solve(mc, k), -sla.cho_solve(mc, red["C"])]])
-        lam, vec = np.linalg.eig(a)
-        if np.linalg.cond(vec) < 1e8:
-            g = np.linalg.solve(vec, np.vstack([np.zeros_like(br), sla.cho_solve(mc, br)]))
-            return np.einsum("ik,fk,km->fim", vec[:nr], 1.0 / (1j * w[:, None] - lam[None, :]), g)
-        z = k[None] - (w**2)[:, None, None] * red["M"][None] + 1j * w[:, None, None] * red["C"][None]
-        return np.linalg.solve(z, np.broadcast_to(br, (w.size,) + br.shape))
-
-    shifts = []
-    h_old = None
-    last_change = np.inf
-    converged = False
-    candidates = [0.0, 2 * np.pi * f_max]
-    while candidates and len(shifts) < max_shifts:
-        omega = candidates.pop(0)
-        ts = time.perf_counter()
-        z = ops["K"] - omega**2 * ops["M"] + 1j * omega * ops["C"] if omega else ops["K"].astype(float)
-        if "Kh" in ops:
-            z = z + 1j * ops["Kh"]
-        solve = factorize(sp.csc_matrix(z))
-        t_fact += time.perf_counter() - ts
-        ts = time.perf_counter()
-        z1 = 1j * ops["C"] - 2 * omega * ops["M"]
-        xs = [np.asarray(solve(B.astype(complex) if (omega or "Kh" in ops) else B)).reshape(n, -1)]
-        for k in range(1, moments if omega or "Kh" in ops else max(1, moments // 2)):
-            rhs = z1 @ xs[-1]
-            if k >= 2:
-                rhs = rhs - ops["M"] @ xs[-2]
-            xs.append(-np.asarray(solve(rhs)).reshape(n, -1))
-        t_solve += time.perf_counter() - ts
-        cols = []
-        for x in xs:
-            cols.append(x.real)
-            if np.iscomplexobj(x) and np.any(x.imag):
-                cols.append(x.imag)
-        add(np.hstack(cols))
-        shifts.append(omega)
-        red, br = reduced()
-        xr = reduced_response(red, br, w_grid)
-        h = np.einsum("pr,frm->fpm", L @ V[:, :r], xr)
-        if h_old is not None:
-            last_change = float(receptance_error(h_old, h).max())
-        h_old = h
-        if progress is not None:
-            progress(dict(n_factorizations=len(shifts), shift_hz=omega / (2 * np.pi), order=r,
-                          change=last_change, elapsed_s=time.perf_counter() - t0))
-        if len(shifts) >= 3 and last_change <= tolerance:
-            converged = True
-            break
-        # next expansion point: largest scaled Galerkin residual
-        wr = w_grid[res_idx]
-        xx = xr[res_idx, :, 0].T                                   # (r, nw)
-        zvx = (PV["K"][:, :r] @ xx) - (wr**2) * (PV["M"][:, :r] @ xx) + 1j * wr * (PV["C"][:, :r] @ xx)
-        if "Kh" in PV:
-            zvx = zvx + 1j * (PV["Kh"][:, :r] @ xx)
-        res = np.linalg.norm(scale[:, None] * (B[:, :1] - zvx), axis=0)
-        order = np.argsort(res)[::-1]
-        used = np.array(shifts + candidates)
-        if candidates:
-            continue
-        for i in order:
-            if np.min(np.abs(used - wr[i])) > 1e-6 * wr[i]:
-                candidates.append(float(wr[i]))
-                break
-    if not converged:
-        import warnings
-
-        warnings.warn(f"krylov_reduce did not converge to tolerance={tolerance:g} with {len(shifts)} expansion "
-                      f"points (last change {last_change:.3g})", RuntimeWarning, stacklevel=2)
-    red, br = reduced()
-    for key in ("C", "Kh"):
-        if key in red:
-            lam, q = np.linalg.eigh(red[key])
-            if lam.min() < 0:
-                red[key] = (q * np.maximum(lam, 0.0)) @ q.T
-    sla.cholesky(red["M"])
-    sla.cholesky(red["K"])
-    info = dict(method="second-order rational Krylov (Galerkin), residual-greedy shifts", n_dofs_full=n, order=r,
-                n_states=2 * r, shifts_hz=[w / (2 * np.pi) for w in shifts], n_factorizations=len(shifts),
-                last_change=last_change, converged=converged, tolerance=tolerance, f_min=f_min, f_max=f_max,
-                moments=moments, factorization_time_s=t_fact, solve_time_s=t_solve,
-                build_time_s=time.perf_counter() - t0, model=system.info.get("model"))
-    return ReducedSystem(mass=red["M"], damping=red["C"], stiffness=red["K"], input_matrix=br,
-                         output_matrix=L @ V[:, :r], hysteretic_stiffness=red.get("Kh"),
-                         input_names=system.input_names, output_names=system.output_names, info=info)
-
-
 # ---------------------------------------------------------------------- cache and the system class
+#: Read-only directories searched for cached reduced models after :func:`cache_directory`
+#: (an FMU adds the reduced models it ships in its resources: :func:`add_cache_directory`).
+_EXTRA_CACHE_DIRECTORIES: list = []
+
+
 def cache_directory():
-    """Directory of cached reduced models: ``$TRACKCORE_CACHE`` or ~/.cache/trackcore."""
+    """Directory of cached reduced models: ``$TRACKCORE_CACHE`` or ~/.cache/trackcore
+    (created if missing; None if it cannot be created, e.g. a read-only home in a
+    simulation host: reduced models are then not written)."""
     import os
     from pathlib import Path
 
     d = Path(os.environ.get("TRACKCORE_CACHE") or Path.home() / ".cache" / "trackcore")
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
     return d
+
+
+def add_cache_directory(path) -> None:
+    """Also look for cached reduced models in ``path`` (read-only; searched after
+    :func:`cache_directory`, in the order added)."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p not in _EXTRA_CACHE_DIRECTORIES:
+        _EXTRA_CACHE_DIRECTORIES.append(p)
+
+
+def _find_cached(name: str):
+    home = cache_directory()
+    for d in ([home] if home is not None else []) + _EXTRA_CACHE_DIRECTORIES:
+        if (d / name).is_file():
+            return d / name
+    return None
 
 
 def _cache_key(params: TrackParameters, options: dict, settings: dict) -> str:
@@ -596,14 +445,19 @@ def _cache_key(params: TrackParameters, options: dict, settings: dict) -> str:
 
 
 def reduced_model(params: TrackParameters, *, f_min: float = 10.0, f_max: float = 2000.0,
-                  tolerance: float = 1e-3, moments: int = 12, cache: bool = True, progress=None,
-                  system: SecondOrderSystem | None = None, **options):
-    """Model 5 reduced by :func:`krylov_reduce` over f_min..f_max [Hz] to ``tolerance``,
-    cached on disk (:func:`cache_directory`, one .npz per hash of the parameters, model
-    options, band, tolerance, moments and :data:`REDUCTION_VERSION`), so a second call
-    costs a file read.  ``system``: the built full model, if at hand.  Returns a
-    :class:`trackcore.reduction.ReducedSystem`; ``info["cache"]`` says 'hit' or 'miss'."""
+                  tolerance: float = 1e-3, steps: int = 50, cache: bool = True, progress=None,
+                  system: SecondOrderSystem | None = None, workers: int | None = None, **options):
+    """Model 5 reduced by :func:`trackcore.reduction.arnoldi_reduce` (band LUs,
+    :func:`splu_banded`) over f_min..f_max [Hz] to ``tolerance``, with ``steps``
+    Arnoldi steps per expansion point, cached on disk (:func:`cache_directory`, one
+    .npz per hash of the parameters, model options, band, tolerance, steps and
+    :data:`REDUCTION_VERSION`), so a second call costs a file read.  ``system``: the
+    built full model, if at hand; ``workers``: processes factorising in parallel
+    (default :func:`trackcore.reduction.default_workers`; the result does not depend on
+    it).  Returns a :class:`trackcore.reduction.ReducedSystem`; ``info["cache"]`` says
+    'hit' or 'miss'."""
     import json
+    import os
 
     from ..reduction import ReducedSystem
 
@@ -612,12 +466,13 @@ def reduced_model(params: TrackParameters, *, f_min: float = 10.0, f_max: float 
     if unknown:
         raise ParameterError(f"unknown option {sorted(unknown)[0]!r} for fe3d_ballast; known: {', '.join(opts)}")
     opts.update(options)
-    settings = dict(f_min=float(f_min), f_max=float(f_max), tolerance=float(tolerance), moments=int(moments))
-    path = cache_directory() / f"fe3d_ballast-{_cache_key(params, opts, settings)}.npz" if cache else None
-    if path is not None and path.exists():
-        d = np.load(path, allow_pickle=False)
+    settings = dict(f_min=float(f_min), f_max=float(f_max), tolerance=float(tolerance), steps=int(steps))
+    name = f"fe3d_ballast-{_cache_key(params, opts, settings)}.npz"
+    found = _find_cached(name) if cache else None
+    if found is not None:
+        d = np.load(found, allow_pickle=False)
         info = json.loads(str(d["info"]))
-        info["cache"] = "hit"
+        info.update(cache="hit", cache_path=str(found))
         kh = d["hysteretic"] if d["hysteretic"].size else None
         return ReducedSystem(mass=d["mass"], damping=d["damping"], stiffness=d["stiffness"],
                              input_matrix=d["input"], output_matrix=d["output"], hysteretic_stiffness=kh,
@@ -627,26 +482,45 @@ def reduced_model(params: TrackParameters, *, f_min: float = 10.0, f_max: float 
     t0 = time.perf_counter()
     full = system if system is not None else build(params, **opts)
     t_build = time.perf_counter() - t0
-    red = krylov_reduce(full, f_min=f_min, f_max=f_max, tolerance=tolerance, moments=moments, progress=progress)
+    from ..reduction import arnoldi_reduce, default_workers
+
+    red = arnoldi_reduce(full, f_min=f_min, f_max=f_max, tolerance=tolerance, steps=steps, factorize=splu_banded,
+                         workers=default_workers() if workers is None else workers, progress=progress)
     red.info.update(full_build_time_s=t_build, cache="miss", options=opts,
                     ballast_youngs_modulus=full.info["ballast_youngs_modulus"])
-    if path is not None:
+    home = cache_directory() if cache else None
+    if home is not None:
+        path = home / name
         kh = red.hysteretic_stiffness.toarray() if red.hysteretic_stiffness is not None else np.zeros(0)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, mass=red.mass.toarray(), damping=red.damping.toarray(), stiffness=red.stiffness.toarray(),
-                 hysteretic=kh, input=red.input_matrix, output=red.output_matrix,
-                 info=json.dumps(red.info, default=str))
-        tmp.replace(path)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        try:
+            np.savez(tmp, mass=red.mass.toarray(), damping=red.damping.toarray(),
+                     stiffness=red.stiffness.toarray(), hysteretic=kh, input=red.input_matrix,
+                     output=red.output_matrix, info=json.dumps(red.info, default=str))
+            tmp.replace(path)
+            red.info["cache_path"] = str(path)
+        except OSError:                                            # unwritable cache: just not cached
+            tmp.unlink(missing_ok=True)
     return red
 
 
+def progress_text(state: dict) -> str:
+    """One line describing a progress report of :func:`trackcore.reduction.arnoldi_reduce`."""
+    stage = state.get("stage")
+    if stage == "factorising":
+        what = "factorising at " + ", ".join(f"{f:.0f}" for f in state["shifts_hz"]) + " Hz"
+    elif stage == "estimate":
+        what = f"error estimate {state['change']:.2g}"
+    else:
+        what = f"expansion point {state['n_factorizations']} at {state['shift_hz']:.0f} Hz"
+    return f"fe3d_ballast reduction: {what}, order {state['order']}, {state['elapsed_s']:.1f} s"
+
+
 def stderr_progress(state: dict) -> None:
-    """Progress line of :func:`krylov_reduce` on standard error."""
+    """Progress line (:func:`progress_text`) on standard error."""
     import sys
 
-    print(f"fe3d_ballast reduction: expansion point {state['n_factorizations']} at {state['shift_hz']:.0f} Hz, "
-          f"order {state['order']}, change {state['change']:.2g}, {state['elapsed_s']:.1f} s", file=sys.stderr,
-          flush=True)
+    print(progress_text(state), file=sys.stderr, flush=True)
 
 
 class BallastTrackSystem(SecondOrderSystem):

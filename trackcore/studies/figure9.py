@@ -117,11 +117,9 @@ def run(out_dir, progress: Progress = quiet) -> StudyOutput:
     curves["Model 4"] = symmetric(h4, "fe3d_flexible_sleeper")
     reduced_info = {}
     for c in (*PAPER_C, round(c_star, 4)):
-        say(f"Model 5, c = {c:g} m (Krylov reduction, cached) ...")
+        say(f"Model 5, c = {c:g} m (Arnoldi reduction, cached) ...")
         red = ballast.reduced_model(p.replace(ballast_correction_factor=c),
-                                    progress=lambda d: say(f"  shift {d['n_factorizations']}: "
-                                                           f"{d['shift_hz']:.0f} Hz, order {d['order']}, "
-                                                           f"change {d['change']:.2g}, {d['elapsed_s']:.1f} s"))
+                                    progress=lambda d: say("  " + ballast.progress_text(d)))
         reduced_info[c] = red.info
         curves[f"Model 5, c = {c:g} m"] = red.receptance(f)[:, 0, 0]
 
