@@ -314,7 +314,7 @@ def test_arnoldi_reduce_meets_its_tolerance_against_the_full_model():
     error is below the tolerance 1e-3 and below the method's own estimate (which
     measures the smaller model on 3/4 of the Arnoldi vectors: measured 5e-9 vs 1.1e-6);
     the reduced matrices are symmetric, M_r and K_r positive definite, C_r >= 0
-    (passive by congruence), L_r = B_r^T."""
+    (passive by congruence; symmetric and >= 0 to round-off), L_r = B_r^T."""
     from trackcore.reduction import arnoldi_reduce
 
     system = registry.build_system("fe2d")
@@ -327,7 +327,8 @@ def test_arnoldi_reduce_meets_its_tolerance_against_the_full_model():
     for a in (m, c, k):
         np.testing.assert_allclose(a, a.T, rtol=0, atol=1e-12 * np.abs(a).max())
     assert np.linalg.eigvalsh(m).min() > 0 and np.linalg.eigvalsh(k).min() > 0
-    assert np.linalg.eigvalsh(c).min() >= 0
+    lam_c = np.linalg.eigvalsh(c)
+    assert lam_c.min() >= -1e-12 * lam_c.max()                      # >= 0 up to round-off of the clipping
     np.testing.assert_allclose(red.output_matrix, red.input_matrix.T, rtol=0, atol=0)
 
 
