@@ -84,6 +84,22 @@ error is large, and on the whole grid before stopping; the reduction stops when 
 largest error (estimated, or exact where a factorisation is) is below
 ``safety * tolerance`` (default 0.5 x 1 %).
 
+Second strategy, for 10^5 dofs: :func:`arnoldi_reduce`
+------------------------------------------------------
+:func:`reduce_system`'s error estimate costs sparse solves at every test frequency, and
+raw moments stop adding directions after ~10 per shift; on Model 5 (6.5e4-1.8e5 dofs,
+one LU ~3-11 s, one solve 0.1-0.3 s) both matter.  :func:`arnoldi_reduce` builds the
+same kind of basis (displacement parts of the second-order Krylov space at a few
+expansion points, real and imaginary parts, M-orthonormal) by shift-and-invert Arnoldi
+on the linearised pencil, orthogonalised as it goes, so that one LU gives ~40-50 useful
+directions; three points (f_max, 0.45 f_max, 0) suffice for 1e-3 on Model 5.  Its error
+control needs no solve: the model is compared with the one on the first 3/4 of every
+point's Arnoldi vectors (an over-estimate of the error in the cases measured); more
+points are added in rounds, at the largest Galerkin residuals, only when that estimate
+is above the tolerance.  Points of a round can be factorised by forked worker
+processes.  Model 5 (:class:`trackcore.models.ballast.BallastTrackSystem`) reduces
+itself with it through the :meth:`~trackcore.system.SecondOrderSystem.reduce` hook.
+
 Why not modal truncation?  Model 2 (67 sleepers, 1125 dof) has 175 undamped modes
 below 2 kHz.  Modal truncation with the static (residual-flexibility) correction
 vector, damping projected in full (non-proportional), needs every mode up to 6 kHz
@@ -774,7 +790,7 @@ def default_workers() -> int:
 
 
 def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: float = 2000.0,
-                   tolerance: float = 1e-3, steps: int = 50, static_steps: int | None = None,
+                   tolerance: float = 1e-3, steps: int = 46, static_steps: int | None = None,
                    initial_frequencies=None, shifts_per_round: int = 2,
                    max_rounds: int = 6, grid_points: int = 400, residual_points: int = 64,
                    factorize: Callable | None = None, workers: int = 1,
@@ -792,13 +808,14 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     [x0; s0 x0 / gamma], x0 = Z(w0)^{-1} B.  The displacement halves of the Arnoldi
     vectors span the second-order Krylov subspace of the moments at w0 (as
     :func:`reduce_system`'s basis), but orthogonalised while they are made, so one LU
-    gives 20-30 useful directions where raw moments stall after ~10 (measured on Model
-    5: 18-24 new directions per LU from 12 or 24 raw moments).  Real and imaginary parts
-    enter the M-orthonormal real basis; the projection is the same congruence as
+    gives 40-50 useful directions (46 steps: 92 real vectors, ~80 kept after deflation)
+    where raw moments stall after ~10 (measured on Model 5: 18-24 new directions per LU
+    from 12 or 24 raw moments).  Real and imaginary parts enter the M-orthonormal real
+    basis; the projection is the same congruence as
     :func:`reduce_system`'s (passive and stable by construction).
 
     Expansion points come in rounds: first ``initial_frequencies`` [Hz] (default f_max,
-    f_max / 2 and 0), then rounds of ``shifts_per_round`` at the
+    0.45 f_max and 0), then rounds of ``shifts_per_round`` at the
     grid frequencies with the largest scaled Galerkin residual
     |diag(K)^{-1/2} (B - Z(w) V x_r(w))| (sparse products only, at ``residual_points``
     grid frequencies), at least f_max / 10 apart from each other and from earlier
@@ -810,10 +827,10 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     the model on the first 3/4 of the Arnoldi vectors of every point (a
     subspace of the basis, projected through the reduced matrices).  The largest
     :func:`receptance_error` between the two estimates the error of the smaller model
-    and so bounds that of the full one in practice (measured on Model 5: estimate
-    5.2e-4, error of the smaller model 3.5e-4, of the final one 1.6e-5 against direct
-    solves).  It stops when the estimate is at most ``tolerance``, or after
-    ``max_rounds`` (RuntimeWarning).  Check the result against direct solves (tests and
+    and so bounds that of the full one in practice (measured on Model 5, default mesh:
+    estimate 3.5e-4, error of the final model against direct solves at 16 frequencies
+    8e-6; paper-size mesh: 3.7e-4 and 1.2e-5; Model 2: 1.1e-6 and 5e-9).  It stops when
+    the estimate is at most ``tolerance``, or after ``max_rounds`` (RuntimeWarning).  Check the result against direct solves (tests and
     benchmarks do).
 
     ``factorize``: ``matrix -> solve`` (default :func:`splu_factorize`); ``progress``:

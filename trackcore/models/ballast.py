@@ -445,7 +445,7 @@ def _cache_key(params: TrackParameters, options: dict, settings: dict) -> str:
 
 
 def reduced_model(params: TrackParameters, *, f_min: float = 10.0, f_max: float = 2000.0,
-                  tolerance: float = 1e-3, steps: int = 50, cache: bool = True, progress=None,
+                  tolerance: float = 1e-3, steps: int = 46, cache: bool = True, progress=None,
                   system: SecondOrderSystem | None = None, workers: int | None = None, **options):
     """Model 5 reduced by :func:`trackcore.reduction.arnoldi_reduce` (band LUs,
     :func:`splu_banded`) over f_min..f_max [Hz] to ``tolerance``, with ``steps``
@@ -525,9 +525,9 @@ def stderr_progress(state: dict) -> None:
 
 class BallastTrackSystem(SecondOrderSystem):
     """Model 5's second-order system.  Its :meth:`receptance` goes through the cached
-    Krylov-reduced model (:func:`reduced_model`, tolerance 1e-3 over the band of the
-    requested frequencies; the error against direct solves is ~1e-7 in practice), because
-    one sparse LU of the 3D model per frequency costs ~1 s; :meth:`direct_receptance`
+    Arnoldi-reduced model (:func:`reduced_model`, tolerance 1e-3 over the band of the
+    requested frequencies; the error against direct solves is 1e-6-1e-5 in practice),
+    because one sparse LU of the 3D model per frequency costs ~3 s; :meth:`direct_receptance`
     gives the exact one by a factorisation per frequency."""
 
     def direct_receptance(self, frequencies_hz) -> np.ndarray:
@@ -556,10 +556,11 @@ class BallastTrackSystem(SecondOrderSystem):
 
     def reduce(self, *, f_max: float = 2000.0, tolerance: float = 0.01, callback=None, **options):
         """Model 5's own reduction for the time domain (used by
-        :func:`trackcore.reduction.state_space_model`, hence the FMU): the cached Krylov
-        model of :func:`reduced_model` over 10 Hz..``f_max`` [Hz], converged to
-        min(tolerance, 1e-3).  ``callback(dict)`` sees each expansion point (keys
-        n_factorizations, shift_hz, order, elapsed_s)."""
+        :func:`trackcore.reduction.state_space_model`, hence the FMU): the cached
+        Arnoldi model of :func:`reduced_model` over 10 Hz..``f_max`` [Hz], converged to
+        min(tolerance, 1e-3).  ``callback(dict)`` sees the progress reports of
+        :func:`trackcore.reduction.arnoldi_reduce` (keys stage, n_factorizations, order,
+        elapsed_s, ...)."""
         if options:
             raise ParameterError(f"unknown reduction option {sorted(options)[0]!r} for fe3d_ballast")
         return reduced_model(TrackParameters(**self.info["params"]), f_max=f_max, tolerance=min(tolerance, 1e-3),

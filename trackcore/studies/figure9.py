@@ -211,7 +211,7 @@ def run(out_dir, progress: Progress = quiet) -> StudyOutput:
         "",
         markdown_table(["f [Hz]"] + list(curves), rows_h),
         "",
-        "## Reduced models (second-order Krylov)",
+        "## Reduced models (rational Arnoldi, second-order Galerkin)",
         "",
         markdown_table(["c [m]", "full dof", "order", "factorisations", "time [s]", "cache"], red_rows),
         "",
