@@ -66,7 +66,7 @@ def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
         red = ballast.reduced_model(p, system=system, workers=workers, progress=lambda d: progress.append(
             (d["n_factorizations"], round(d["shift_hz"]), d["order"], round(d["elapsed_s"], 1)))
             if d.get("stage") == "added" else None, **options)
-        h = red.receptance(f)[:, 0, 0]
+        red.receptance(f)                                   # the timed 400 frequencies
         total = time.perf_counter() - t0
         dof = system.n_dofs
         extra = dict(build_s=t_build, cache=red.info["cache"], order=red.info["order"],

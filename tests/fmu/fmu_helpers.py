@@ -76,3 +76,34 @@ def run_in_child(func, *args, timeout: float = 120.0, tolerate_crash_at_exit: bo
     if status == "error":
         raise AssertionError(f"exception in child process: {value}")
     return value
+
+
+def assert_fmutool_check_passes(fmu_path: str) -> None:
+    """fmu-manipulation-toolbox's ``fmutool -input X.fmu -check``: exit 0, "compliant
+    with FMI-2.0", "No semantic error", no ERROR or WARNING line (skips the test if
+    fmutool is not installed)."""
+    import subprocess
+
+    tool = load_build_fmus().fmutool_executable()
+    if tool is None:
+        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
+    run = subprocess.run([tool, "-input", fmu_path, "-check"], capture_output=True, text=True, timeout=120)
+    text = run.stdout + run.stderr
+    assert run.returncode == 0, text
+    assert "compliant with FMI-2.0" in text and "No semantic error" in text, text
+    assert not [line for line in text.splitlines() if line.lstrip().startswith(("ERROR", "WARNING"))], text
+
+
+def assert_parameter_as_in_library(variable, name: str) -> None:
+    """An FMU parameter variable (fmpy ModelVariable) carries the library's unit for
+    TrackParameters field ``name`` and its Table 1 default as start value (the damping
+    of the railpad / ballast layer for the viscous coefficients left None there)."""
+    from trackcore.parameters import TrackParameters, parameter_info
+
+    unit = parameter_info()[name][1]
+    assert variable.unit == (None if unit == "1" else unit.replace(" ", ".")), name
+    defaults = TrackParameters()
+    default = getattr(defaults, name)
+    if default is None:
+        default = (defaults.railpad if name == "railpad_damping" else defaults.ballast).damping
+    assert float(variable.start) == default, name

@@ -14,7 +14,7 @@ import zipfile
 import numpy as np
 import pytest
 from fmu_children import bad_start_value, initialise_and_report
-from fmu_helpers import load_build_fmus, run_in_child
+from fmu_helpers import assert_fmutool_check_passes, assert_parameter_as_in_library, run_in_child
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -22,7 +22,7 @@ from trackcore import identification as ident
 from trackcore import registry
 from trackcore.fmi import TABLE1_PARAMETERS
 from trackcore.models import ballast
-from trackcore.parameters import TrackParameters, parameter_info
+from trackcore.parameters import TrackParameters
 
 NAME = "FE3DBallastTrack"
 P0 = TrackParameters()
@@ -39,16 +39,8 @@ FMI_ERROR, FMI_FATAL = 3, 4
 def test_fmpy_validate_and_fmutool_report_nothing(fmus):
     """fmpy.validation.validate_fmu: zero messages; fmutool -check: compliant, no error
     or warning."""
-    import subprocess
-
     assert validate_fmu(fmus[NAME]) == []
-    tool = load_build_fmus().fmutool_executable()
-    if tool is None:
-        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
-    run = subprocess.run([tool, "-input", fmus[NAME], "-check"], capture_output=True, text=True, timeout=120)
-    text = run.stdout + run.stderr
-    assert run.returncode == 0 and "compliant with FMI-2.0" in text and "No semantic error" in text, text
-    assert not [line for line in text.splitlines() if line.lstrip().startswith(("ERROR", "WARNING"))], text
+    assert_fmutool_check_passes(fmus[NAME])
 
 
 def test_variables_and_model_structure(fmus):
@@ -63,16 +55,10 @@ def test_variables_and_model_structure(fmus):
     for o, unit in outputs.items():
         assert (v[o].causality, v[o].initial, v[o].unit) == ("output", "calculated", unit)
     assert {u.variable.name: u.dependencies for u in md.outputs} == {o: [] for o in outputs}
-    info = parameter_info()
     for p in TABLE1_PARAMETERS + BALLAST_PARAMETERS:
         x = v[p]
         assert (x.causality, x.variability, x.initial) == ("parameter", "fixed", "exact")
-        unit = info[p][1]
-        assert x.unit == (None if unit == "1" else unit.replace(" ", "."))
-        default = getattr(P0, p)
-        if default is None:
-            default = (P0.railpad if p == "railpad_damping" else P0.ballast).damping
-        assert float(x.start) == default
+        assert_parameter_as_in_library(x, p)
     for option, (default, _) in registry.get_model("fe3d_ballast").options.items():
         assert type(default)(v[option].start) == default
 

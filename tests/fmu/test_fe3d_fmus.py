@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmu_children import bad_start_value
-from fmu_helpers import load_build_fmus, run_in_child
+from fmu_helpers import assert_fmutool_check_passes, assert_parameter_as_in_library, run_in_child
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -25,7 +25,7 @@ from trackcore import identification as ident
 from trackcore import registry
 from trackcore.fmi import TABLE1_PARAMETERS
 from trackcore.identification import FmuSession
-from trackcore.parameters import TrackParameters, parameter_info
+from trackcore.parameters import TrackParameters
 
 P0 = TrackParameters()
 FMUS = {"FE3DRigidSleeperTrack": "fe3d_rigid_sleeper", "FE3DFlexibleSleeperTrack": "fe3d_flexible_sleeper"}
@@ -46,16 +46,8 @@ FMI_DISCARD, FMI_ERROR, FMI_FATAL = 2, 3, 4
 def test_fmpy_validate_and_fmutool_report_nothing(fmus, name):
     """fmpy.validation.validate_fmu: zero messages; fmutool -check: compliant, no error
     or warning."""
-    import subprocess
-
     assert validate_fmu(fmus[name]) == []
-    tool = load_build_fmus().fmutool_executable()
-    if tool is None:
-        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
-    run = subprocess.run([tool, "-input", fmus[name], "-check"], capture_output=True, text=True, timeout=120)
-    text = run.stdout + run.stderr
-    assert run.returncode == 0 and "compliant with FMI-2.0" in text and "No semantic error" in text, text
-    assert not [line for line in text.splitlines() if line.lstrip().startswith(("ERROR", "WARNING"))], text
+    assert_fmutool_check_passes(fmus[name])
 
 
 @pytest.mark.parametrize("name", FMUS)
@@ -74,16 +66,10 @@ def test_variables_and_model_structure(fmus, name):
         assert ("left" if o.endswith("left") else "right") in v[o].description
     assert {u.variable.name: u.dependencies for u in md.outputs} == {o: [] for o in OUTPUTS}
     assert {u.variable.name for u in md.initialUnknowns} == set(OUTPUTS) | {"n_states"}
-    info = parameter_info()
     for p in TABLE1_PARAMETERS + SLEEPER_PARAMETERS[name]:
         x = v[p]
         assert (x.causality, x.variability, x.initial) == ("parameter", "fixed", "exact")
-        unit = info[p][1]
-        assert x.unit == (None if unit == "1" else unit.replace(" ", "."))
-        default = getattr(P0, p)
-        if default is None:
-            default = (P0.railpad if p == "railpad_damping" else P0.ballast).damping
-        assert float(x.start) == default
+        assert_parameter_as_in_library(x, p)
     for option, (default, _) in registry.get_model(FMUS[name]).options.items():
         assert type(default)(v[option].start) == default
     assert float(v["reduction_f_max"].start) == 2000.0

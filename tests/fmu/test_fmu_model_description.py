@@ -4,17 +4,15 @@ the bundled resources.  References: the FMI 2.0 standard (as checked by fmpy and
 fmutool) and the library's own parameter table (trackcore.parameters)."""
 from __future__ import annotations
 
-import subprocess
 import zipfile
 
 import pytest
-from fmu_helpers import load_build_fmus
+from fmu_helpers import assert_fmutool_check_passes, assert_parameter_as_in_library
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from trackcore import registry
 from trackcore.fmi import TABLE1_PARAMETERS
-from trackcore.parameters import TrackParameters, parameter_info
 
 NAMES = ["TwoDofTrack", "FE2DTrack"]
 
@@ -29,14 +27,7 @@ def test_fmpy_validate_reports_nothing(fmus, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_fmutool_check_passes(fmus, name):
     """fmu-manipulation-toolbox: ``fmutool -input X.fmu -check`` finds no error or warning."""
-    tool = load_build_fmus().fmutool_executable()
-    if tool is None:
-        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
-    run = subprocess.run([tool, "-input", fmus[name], "-check"], capture_output=True, text=True, timeout=120)
-    text = run.stdout + run.stderr
-    assert run.returncode == 0, text
-    assert "compliant with FMI-2.0" in text and "No semantic error" in text, text
-    assert not [line for line in text.splitlines() if line.lstrip().startswith(("ERROR", "WARNING"))], text
+    assert_fmutool_check_passes(fmus[name])
 
 
 @pytest.mark.parametrize("name,model", [("TwoDofTrack", "two_dof"), ("FE2DTrack", "fe2d")])
@@ -53,8 +44,6 @@ def test_variables_units_limits_and_causality(fmus, name, model):
         assert (v[out].causality, v[out].variability, v[out].initial, v[out].unit) == \
             ("output", "continuous", "calculated", unit)
         assert "positive down" in v[out].description
-    info = parameter_info()
-    defaults = TrackParameters()
     exposed = [n for n in TABLE1_PARAMETERS if n in v]
     expected = set(TABLE1_PARAMETERS) - ({"rail_shear_coefficient", "rail_poisson_ratio"} if model == "two_dof" else set())
     assert set(exposed) == expected
@@ -62,12 +51,7 @@ def test_variables_units_limits_and_causality(fmus, name, model):
     for p in exposed:
         x = v[p]
         assert (x.causality, x.variability, x.initial, x.type) == ("parameter", "fixed", "exact", "Real")
-        unit = info[p][1]
-        assert x.unit == (None if unit == "1" else unit.replace(" ", "."))
-        default = getattr(defaults, p)
-        if default is None:
-            default = (defaults.railpad if p == "railpad_damping" else defaults.ballast).damping
-        assert float(x.start) == default
+        assert_parameter_as_in_library(x, p)
         if p == "rail_poisson_ratio":
             assert (float(x.min), float(x.max)) == (-1.0, 0.5)
         else:
