@@ -299,8 +299,12 @@ class _Basis:
             new_m.append(mx / nrm)
         if not new:
             return 0
-        N, MN = np.column_stack(new), np.column_stack(new_m)
-        k = N.shape[1]
+        return self._append(np.column_stack(new), np.column_stack(new_m))
+
+    def _append(self, N, MN) -> int:
+        """Append M-orthonormal columns N (M N = MN given) with their products and
+        projected rows/columns; return how many."""
+        r, k = self.r, N.shape[1]
         self._grow(r + k)
         self.V[:, r:r + k] = N
         for name, op in self.ops.items():
@@ -330,21 +334,11 @@ class _Basis:
             MX = M @ X
             lam, q = np.linalg.eigh(0.5 * (X.T @ MX + MX.T @ X))
             keep = lam > drop_tolerance * max(1.0, lam.max()) if lam.size else lam > 0
-            X = X @ (q[:, keep] / np.sqrt(lam[keep]))
+            T = q[:, keep] / np.sqrt(lam[keep])
+            X, MX = X @ T, MX @ T
         if not X.shape[1]:
             return 0
-        N = X
-        k = N.shape[1]
-        self._grow(r + k)
-        self.V[:, r:r + k] = N
-        for name, op in self.ops.items():
-            PN = np.asarray(op @ N)
-            self.PV[name][:, r:r + k] = PN
-            col = self.V[:, :r + k].T @ PN
-            self.red[name][:r + k, r:r + k] = col
-            self.red[name][r:r + k, :r + k] = col.T
-        self.r = r + k
-        return k
+        return self._append(X, MX)
 
     def reduced(self, name):
         a = self.red[name][:self.r, :self.r]
@@ -376,6 +370,32 @@ def _psd(a):
     if lam.min() >= 0:
         return a
     return (q * np.maximum(lam, 0.0)) @ q.T
+
+
+def _check_band(f_min, f_max, tolerance) -> None:
+    """ParameterError unless 0 < f_min < f_max [Hz] are finite and 0 < tolerance < 1."""
+    for name, v in (("f_max", f_max), ("f_min", f_min)):
+        if not (np.isfinite(v) and v > 0):
+            raise ParameterError(f"{name} must be a positive frequency in Hz, got {v!r}")
+    if f_min >= f_max:
+        raise ParameterError(f"f_min={f_min!r} Hz must be below f_max={f_max!r} Hz")
+    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
+        raise ParameterError(f"tolerance must be in (0, 1) (relative error), got {tolerance!r}")
+
+
+def _check_integers(*settings) -> None:
+    """ParameterError unless each (name, value, lowest) has an integer value >= lowest."""
+    for name, v, low in settings:
+        if isinstance(v, bool) or int(v) != v or v < low:
+            raise ParameterError(f"{name} must be an integer >= {low}, got {v!r}")
+
+
+def _check_frequencies(name, frequencies) -> list:
+    """The frequencies [Hz] as floats; ParameterError unless each is finite and >= 0."""
+    for fi in frequencies:
+        if not (np.isfinite(fi) and fi >= 0):
+            raise ParameterError(f"{name} must be >= 0 Hz, got {fi!r}")
+    return [float(fi) for fi in frequencies]
 
 
 # ---------------------------------------------------------------------- reduction
@@ -572,17 +592,9 @@ def reduce_system(system: SecondOrderSystem, *, f_max: float = 2000.0, tolerance
     (r), n_states (2 r), shifts_hz, n_factorizations, max_error_estimate, converged,
     build_time_s, f_min, f_max, tolerance, n_frequencies, moments."""
     t_start = time.perf_counter()
-    for name, v in (("f_max", f_max), ("f_min", f_min)):
-        if not (np.isfinite(v) and v > 0):
-            raise ParameterError(f"{name} must be a positive frequency in Hz, got {v!r}")
-    if f_min >= f_max:
-        raise ParameterError(f"f_min={f_min!r} Hz must be below f_max={f_max!r} Hz")
-    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
-        raise ParameterError(f"tolerance must be in (0, 1) (relative error), got {tolerance!r}")
-    for name, v, low in (("moments", moments, 1), ("shifts_per_step", shifts_per_step, 1),
-                         ("max_shifts", max_shifts, 1), ("n_frequencies", n_frequencies, 2)):
-        if isinstance(v, bool) or int(v) != v or v < low:
-            raise ParameterError(f"{name} must be an integer >= {low}, got {v!r}")
+    _check_band(f_min, f_max, tolerance)
+    _check_integers(("moments", moments, 1), ("shifts_per_step", shifts_per_step, 1),
+                    ("max_shifts", max_shifts, 1), ("n_frequencies", n_frequencies, 2))
     if neighbours not in (1, 2):
         raise ParameterError(f"neighbours must be 1 or 2, got {neighbours!r}")
     if not (0 < safety <= 1):
@@ -605,10 +617,8 @@ def reduce_system(system: SecondOrderSystem, *, f_max: float = 2000.0, tolerance
 
     if initial_frequencies is None:
         initial_frequencies = (0.0, f_max)
-    for fi in initial_frequencies:
-        if not (np.isfinite(fi) and fi >= 0):
-            raise ParameterError(f"initial_frequencies must be >= 0 Hz, got {fi!r}")
-        red.add_shift(2 * np.pi * float(fi))
+    for fi in _check_frequencies("initial_frequencies", initial_frequencies):
+        red.add_shift(2 * np.pi * fi)
 
     target = safety * tolerance
     full = w_search.size == w_grid.size
@@ -841,18 +851,12 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     n_dofs_full, order, n_states, shifts_hz, n_factorizations, rounds, estimate,
     converged, timings (factorisation and solve times summed over points)."""
     t0 = time.perf_counter()
-    for name, v in (("f_max", f_max), ("f_min", f_min)):
-        if not (np.isfinite(v) and v > 0):
-            raise ParameterError(f"{name} must be a positive frequency in Hz, got {v!r}")
-    if f_min >= f_max:
-        raise ParameterError(f"f_min={f_min!r} Hz must be below f_max={f_max!r} Hz")
-    if not (np.isfinite(tolerance) and 0 < tolerance < 1):
-        raise ParameterError(f"tolerance must be in (0, 1) (relative error), got {tolerance!r}")
-    for name, v, low in (("steps", steps, 3), ("shifts_per_round", shifts_per_round, 1),
-                         ("max_rounds", max_rounds, 1), ("grid_points", grid_points, 2),
-                         ("residual_points", residual_points, 2), ("workers", workers, 1)):
-        if isinstance(v, bool) or int(v) != v or v < low:
-            raise ParameterError(f"{name} must be an integer >= {low}, got {v!r}")
+    _check_band(f_min, f_max, tolerance)
+    static_steps = steps if static_steps is None else static_steps
+    _check_integers(("steps", steps, 3), ("static_steps", static_steps, 3),
+                    ("shifts_per_round", shifts_per_round, 1), ("max_rounds", max_rounds, 1),
+                    ("grid_points", grid_points, 2), ("residual_points", residual_points, 2),
+                    ("workers", workers, 1))
     B = np.asarray(system.input_matrix, dtype=float)
     L = np.asarray(system.output_matrix, dtype=float)
     if L.shape != B.T.shape or not np.allclose(L, B.T):
@@ -861,11 +865,7 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     ops = {"K": system.stiffness.tocsr(), "M": system.mass.tocsr(), "C": system.damping.tocsr()}
     if system.hysteretic_stiffness is not None:
         ops["Kh"] = system.hysteretic_stiffness.tocsr()
-    steps = int(steps)
-    static_steps = steps if static_steps is None else static_steps
-    if isinstance(static_steps, bool) or int(static_steps) != static_steps or static_steps < 3:
-        raise ParameterError(f"static_steps must be an integer >= 3, got {static_steps!r}")
-    static_steps = int(static_steps)
+    steps, static_steps = int(steps), int(static_steps)
     gamma = 2 * np.pi * f_max
     basis = _Basis(n, ops, capacity=2 * steps * B.shape[1] * 4)
     w_grid = 2 * np.pi * log_frequencies(f_min, f_max, int(grid_points))
@@ -877,11 +877,9 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     if initial_frequencies is None:
         initial_frequencies = (f_max, 0.45 * f_max, 0.0)
     round_shifts = []
-    for fi in initial_frequencies:
-        if not (np.isfinite(fi) and fi >= 0):
-            raise ParameterError(f"initial_frequencies must be >= 0 Hz, got {fi!r}")
-        if 2 * np.pi * float(fi) not in round_shifts:
-            round_shifts.append(2 * np.pi * float(fi))
+    for fi in _check_frequencies("initial_frequencies", initial_frequencies):
+        if 2 * np.pi * fi not in round_shifts:
+            round_shifts.append(2 * np.pi * fi)
     if not round_shifts:
         raise ParameterError("initial_frequencies is empty")
 
@@ -907,18 +905,18 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
             else:
                 results = (_arnoldi_at(w) for w in todo)
             for res in results:
+                # real (and imaginary) parts of each input's Arnoldi vectors; the smaller
+                # model keeps the first 3/4 of them
                 parts = [p for X in res["vectors"] for p in ((X.real, X.imag) if np.iscomplexobj(X) else (X,))]
                 basis.add_block(np.hstack(parts))
-                keep_small = [x.shape[1] - max(1, x.shape[1] // 4) for X in res["vectors"]
-                              for x in ((X, X) if np.iscomplexobj(X) else (X,))]
-                small_coords.append(np.hstack([p[:, :k] for p, k in zip(parts, keep_small)]))
+                small_coords.append(np.hstack([p[:, :p.shape[1] - max(1, p.shape[1] // 4)] for p in parts]))
                 shifts.append(res["omega"])
                 t_fact += res["factorization_s"]
                 t_solve += res["solve_s"]
                 if progress is not None:
                     progress(dict(stage="added", n_factorizations=len(shifts), shift_hz=res["omega"] / (2 * np.pi),
                                   order=basis.r, change=estimate, elapsed_s=time.perf_counter() - t0))
-            # the model and the smaller one on the first keep_small Arnoldi vectors of every point
+            # the model, and the smaller one on the first 3/4 of the Arnoldi vectors of every point
             r = basis.r
             mats = {k: basis.reduced(k) for k in ops}
             kr = mats["K"] + (1j * mats["Kh"] if "Kh" in mats else 0)
