@@ -268,10 +268,7 @@ class _Basis:
         classical Gram-Schmidt, twice) and among themselves, drop near-dependent ones
         (relative M-norm left <= drop_tolerance), append the rest; return how many."""
         M = self.ops["M"]
-        X = np.array(vectors, dtype=float).reshape(self.n, -1)
-        nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, M @ X), 0.0))
-        ok = np.isfinite(nrm0) & (nrm0 > 0)
-        X = X[:, ok] / nrm0[ok]
+        X = self._unit_columns(vectors)
         r = self.r
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
 
@@ -301,6 +298,14 @@ class _Basis:
             return 0
         return self._append(np.column_stack(new), np.column_stack(new_m))
 
+    def _unit_columns(self, vectors) -> np.ndarray:
+        """The real columns of ``vectors`` scaled to unit M-norm; zero or non-finite
+        ones left out."""
+        X = np.array(vectors, dtype=float).reshape(self.n, -1)
+        nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, self.ops["M"] @ X), 0.0))
+        ok = np.isfinite(nrm0) & (nrm0 > 0)
+        return X[:, ok] / nrm0[ok]
+
     def _append(self, N, MN) -> int:
         """Append M-orthonormal columns N (M N = MN given) with their products and
         projected rows/columns; return how many."""
@@ -322,10 +327,7 @@ class _Basis:
         through the eigenvectors of its M-Gram matrix (directions with relative
         eigenvalue <= drop_tolerance dropped), twice; return how many were appended."""
         M = self.ops["M"]
-        X = np.array(vectors, dtype=float).reshape(self.n, -1)
-        nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, M @ X), 0.0))
-        ok = np.isfinite(nrm0) & (nrm0 > 0)
-        X = X[:, ok] / nrm0[ok]
+        X = self._unit_columns(vectors)
         r = self.r
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
         for _ in range(2):
