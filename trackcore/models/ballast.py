@@ -201,8 +201,8 @@ def _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n):
     ce = mesh.cell_elements
     n_el = mesh.elements.shape[0]
     dm = brick.hexahedron_dof_map(mesh.elements)
-    tg = np.where(coef[dm] != 0, target[dm], n).astype(np.int32)  # (n_el, 24)
-    cf = coef[dm]
+    cf = coef[dm]                                   # (n_el, 24)
+    tg = np.where(cf != 0, target[dm], n).astype(np.int32)
     cell = np.arange(n_el) % ce
     data = (ke_cell + 1j * me_cell)[cell] * (cf[:, :, None] * cf[:, None, :])
     rows = np.broadcast_to(tg[:, :, None], data.shape).ravel()
