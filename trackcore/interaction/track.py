@@ -1,0 +1,185 @@
+"""The track side of an impact simulation: a registry model built and reduced to its
+passive state space over the band 10 Hz .. f_max, kept for reuse in this process and
+on disk.
+
+Reduction: Models 2-4 by rational Arnoldi (:func:`trackcore.reduction.arnoldi_reduce`,
+:data:`ARNOLDI_STEPS` steps per expansion point), which reaches the wide band an impact
+needs (5 kHz) in seconds where the greedy Krylov reduction of the FMUs takes minutes;
+Model 5 by its own cached reduction; Model 1 is exact (no reduction).  The reduced
+matrices are cached in ``$TRACKCORE_CACHE`` or ``~/.cache/trackcore`` under a hash of
+the full model's matrices and the reduction settings, so a changed model or setting
+never reads a stale file.
+
+This module is the one place the package imports the reduction.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import registry
+from ..models.ballast import cache_directory
+from ..parameters import ParameterError, TrackParameters
+from ..reduction import DIRECT_MAX_DOFS, ReducedSystem, arnoldi_reduce
+from ..reduction import state_space_model as _state_space_model
+from ..statespace import StateSpace
+from ..system import SecondOrderSystem
+
+__all__ = ["ImpactTrack", "build_track", "DEFAULT_F_MAX", "DEFAULT_TOLERANCE", "ARNOLDI_STEPS", "clear_cache"]
+
+#: Default reduction band [Hz] and tolerance (``docs/results_impact.md``: the peak
+#: force's convergence with the band).
+DEFAULT_F_MAX = 5000.0
+DEFAULT_TOLERANCE = 0.01
+#: Arnoldi steps per expansion point.
+ARNOLDI_STEPS = 20
+#: Bump when the reduction of this module changes (part of the cache key).
+_VERSION = 1
+
+_CACHE: dict = {}
+
+
+@dataclass
+class ImpactTrack:
+    """A built track model: ``system`` (full, sparse), ``state_space`` (reduced, or exact
+    for Model 1), the band ``f_max`` [Hz] and ``tolerance`` of the reduction,
+    ``n_contacts`` (inputs: 1, or 2 for the left and right rail), ``options`` (all, with
+    defaults), ``build_time_s`` and ``info`` (reduction facts, ``cache``: hit/miss)."""
+
+    model_name: str
+    params: TrackParameters
+    options: dict
+    system: SecondOrderSystem
+    state_space: StateSpace
+    f_max: float
+    tolerance: float
+    build_time_s: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_contacts(self) -> int:
+        return self.system.input_matrix.shape[1]
+
+    @property
+    def n_states(self) -> int:
+        return self.state_space.n_states
+
+    @property
+    def is_reduced(self) -> bool:
+        return self.info.get("method") != "direct (no reduction)"
+
+    @property
+    def load_position(self) -> str | None:
+        return self.options.get("load_position")
+
+
+def _has_own_reduction(system) -> bool:
+    return type(system).reduce is not SecondOrderSystem.reduce
+
+
+def _system_hash(system: SecondOrderSystem, settings: dict) -> str:
+    h = hashlib.sha256(json.dumps(dict(settings, version=_VERSION), sort_keys=True).encode())
+    for a in (system.mass, system.damping, system.stiffness):
+        c = a.tocsr()
+        c.sort_indices()
+        for part in (c.indptr, c.indices, c.data):
+            h.update(np.ascontiguousarray(part).tobytes())
+    h.update(np.ascontiguousarray(system.input_matrix).tobytes())
+    h.update(np.ascontiguousarray(system.output_matrix).tobytes())
+    return h.hexdigest()[:24]
+
+
+def _load(path):
+    with np.load(path, allow_pickle=False) as d:
+        info = json.loads(str(d["info"]))
+        return ReducedSystem(mass=d["mass"], damping=d["damping"], stiffness=d["stiffness"],
+                             input_matrix=d["input"], output_matrix=d["output"], info=info)
+
+
+def _save(path, red: ReducedSystem) -> None:
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+    try:
+        np.savez(tmp, mass=red.mass.toarray(), damping=red.damping.toarray(), stiffness=red.stiffness.toarray(),
+                 input=red.input_matrix, output=red.output_matrix, info=json.dumps(red.info, default=str))
+        tmp.replace(path)
+    except OSError:                                  # unwritable cache: just not cached
+        tmp.unlink(missing_ok=True)
+
+
+def _reduce(system, model_name, f_max, tolerance, cache, progress):
+    settings = dict(model=model_name, f_max=f_max, tolerance=tolerance, steps=ARNOLDI_STEPS)
+    home = cache_directory() if cache else None
+    path = None
+    if home is not None:
+        path = home / f"impact-{model_name}-{_system_hash(system, settings)}.npz"
+        if path.is_file():
+            try:
+                red = _load(path)
+                red.info["cache"] = "hit"
+                return red
+            except (OSError, ValueError, KeyError):
+                pass
+    if progress is not None:
+        progress(f"{model_name}: reducing {system.n_dofs} dofs over 10-{f_max:g} Hz (Arnoldi)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a non-converged estimate is reported in info
+        red = arnoldi_reduce(system, f_max=f_max, tolerance=tolerance, steps=ARNOLDI_STEPS)
+    red.info["cache"] = "miss"
+    if path is not None:
+        _save(path, red)
+    return red
+
+
+def build_track(model_name: str, params: TrackParameters | None = None, options: dict | None = None, *,
+                f_max: float = DEFAULT_F_MAX, tolerance: float = DEFAULT_TOLERANCE, cache: bool = True,
+                progress=None) -> ImpactTrack:
+    """Build registry model ``model_name`` with ``params`` and ``options`` and reduce it
+    over 10 Hz .. ``f_max`` [Hz] (in (10, 20000]) to ``tolerance`` (in (0, 0.1]); with
+    ``cache`` reuse an identical earlier build of this process or a cached reduction on
+    disk.  ``progress(str)`` hears about a reduction."""
+    spec = registry.get_model(model_name)
+    if not spec.is_system:
+        raise ParameterError(f"model {model_name} is analytical: an impact simulation needs a system model")
+    params = params or TrackParameters()
+    params.require_viscous("an impact simulation")
+    opts = registry.parse_options(model_name, options)
+    try:
+        f_max = float(f_max)
+        tolerance = float(tolerance)
+    except (TypeError, ValueError):
+        raise ParameterError(f"f_max and tolerance must be numbers, got {f_max!r}, {tolerance!r}") from None
+    if not (10.0 < f_max <= 2.0e4):
+        raise ParameterError(f"f_max must lie in (10, 20000] Hz, got {f_max!r}")
+    if not (0.0 < tolerance <= 0.1):
+        raise ParameterError(f"tolerance must lie in (0, 0.1], got {tolerance!r}")
+    key = (model_name, tuple(sorted(params.as_dict().items())), tuple(sorted(opts.items())), f_max, tolerance)
+    if cache and key in _CACHE:
+        return _CACHE[key]
+    t0 = time.perf_counter()
+    system = spec.build(params, **opts)
+    if system.n_dofs <= DIRECT_MAX_DOFS:
+        ss = _state_space_model(system)
+    elif _has_own_reduction(system):
+        if progress is not None:
+            progress(f"{model_name}: reducing over 10-{f_max:g} Hz (the model's own cached reduction)")
+        ss = _state_space_model(system, f_max=f_max, tolerance=tolerance)
+    else:
+        ss = _state_space_model(_reduce(system, model_name, f_max, tolerance, cache, progress))
+    track = ImpactTrack(model_name, params, opts, system, ss, f_max, tolerance, time.perf_counter() - t0,
+                        info=dict(ss.info))
+    if progress is not None and track.is_reduced:
+        progress(f"{model_name}: {ss.n_states} states in {track.build_time_s:.1f} s")
+    if cache:
+        _CACHE[key] = track
+    return track
+
+
+def clear_cache() -> None:
+    """Forget the tracks built so far in this process (the disk cache stays)."""
+    _CACHE.clear()
