@@ -331,3 +331,18 @@ def test_integrate_rejects_non_finite_inputs():
         st.advance(1e-4, wheel_force=float("nan"))
     with pytest.raises(ParameterError, match="duration"):
         integrate(st, float("inf"))
+
+
+def test_split_parameters_routes_each_name():
+    """One NAME=VALUE set (strings, as a command line gives them) split into track,
+    vehicle and contact parameters; unknown names and non-numbers are refused by name."""
+    from trackcore.interaction import split_parameters
+
+    track, veh, contact = split_parameters({"railpad_stiffness": "585e6", "wheel_mass": "800",
+                                            "hertz_constant": "1e11", "sprung_mass": "none"})
+    assert track.railpad_stiffness == 585e6 and veh.wheel_mass == 800.0 and contact.hertz_constant == 1e11
+    assert veh.sprung_mass is None
+    with pytest.raises(ParameterError, match="wheel_masss"):
+        split_parameters({"wheel_masss": "1"})
+    with pytest.raises(ParameterError, match="static_wheel_load"):
+        split_parameters({"static_wheel_load": "heavy"})

@@ -16,14 +16,14 @@ from .contact import HertzContact, contact_ellipse, hertz_constant, hertz_force,
 from .irregularity import (KINDS, DippedJoint, Irregularity, RoundedFlat, Sine, TabulatedProfile, WheelFlat,
                            make_irregularity, rail_profile_trajectory, read_profile_csv, wheel_centre_trajectory)
 from .result import CSV_COLUMNS, SUMMARY_KEYS, ImpactResult, loss_of_contact_time
-from .solver import DEFAULT_TIME_STEP, METHODS, integrate, make_stepper, simulate_impact
+from .solver import DEFAULT_TIME_STEP, METHODS, integrate, make_stepper, simulate_impact, split_parameters
 from .stepper import (InteractionStepper, ModalTrack, NewmarkTrack, RigidTrack, VehicleStepper, check_time_step,
                       foh_coefficients, solve_contact)
 from .track import DEFAULT_F_MAX, DEFAULT_TOLERANCE, ImpactTrack, build_track
 from .vehicle import Vehicle, VehicleModel
 
 __all__ = [
-    "simulate_impact", "make_stepper", "integrate", "build_track", "ImpactTrack", "ImpactResult",
+    "simulate_impact", "make_stepper", "integrate", "split_parameters", "build_track", "ImpactTrack", "ImpactResult",
     "InteractionStepper", "ModalTrack", "NewmarkTrack", "RigidTrack", "VehicleStepper",
     "Vehicle", "VehicleModel", "HertzContact", "hertz_constant", "contact_ellipse", "hertz_force",
     "linearised_stiffness", "static_compression", "Irregularity", "WheelFlat", "RoundedFlat", "DippedJoint",

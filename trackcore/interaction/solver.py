@@ -21,8 +21,8 @@ from .stepper import InteractionStepper, ModalTrack, NewmarkTrack, RigidTrack
 from .track import DEFAULT_F_MAX, DEFAULT_TOLERANCE, ImpactTrack, build_track
 from .vehicle import Vehicle
 
-__all__ = ["simulate_impact", "make_stepper", "integrate", "DEFAULT_TIME_STEP", "DEFAULT_AFTER",
-           "DEFAULT_DURATION", "METHODS"]
+__all__ = ["simulate_impact", "make_stepper", "integrate", "split_parameters", "DEFAULT_TIME_STEP",
+           "DEFAULT_AFTER", "DEFAULT_DURATION", "METHODS"]
 
 #: Default internal time step [s] (``docs/results_impact.md``: the peak force's convergence).
 DEFAULT_TIME_STEP = 1.0e-5
@@ -31,6 +31,34 @@ DEFAULT_AFTER = 0.03
 DEFAULT_DURATION = 0.1
 METHODS = ("reduced", "full")
 _MAX_SPEED = 150.0
+
+
+def split_parameters(values: dict | None = None) -> tuple[TrackParameters, Vehicle, HertzContact]:
+    """Track, vehicle and contact parameters from one ``name -> value`` dict (values
+    may be strings, e.g. from a command line; 'none' leaves an optional one unset), each
+    name routed to the one object that has it.  Unknown names raise ParameterError
+    listing the known ones."""
+    track, vehicle, contact = {}, {}, {}
+    for name, value in (values or {}).items():
+        if isinstance(value, str):
+            text = value.strip()
+            if text.lower() == "none":
+                value = None
+            else:
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+        if name in TrackParameters.names():
+            track[name] = value
+        elif name in Vehicle.names():
+            vehicle[name] = value
+        elif name in HertzContact.names():
+            contact[name] = value
+        else:
+            known = TrackParameters.names() + Vehicle.names() + HertzContact.names()
+            raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(known)}")
+    return TrackParameters(**track), Vehicle(**vehicle), HertzContact(**contact)
 
 
 def _irregularities(irregularity, n_contacts):

@@ -521,7 +521,6 @@ class InteractionStepper:
         return self._steps(int(n), h, None, None, None, None, record)
 
     def _steps(self, n, hs, wheel_force, wheel_force_end, irregularity, irregularity_end, record):
-        h = n * hs
         uw0 = self._vector(wheel_force, self.default_wheel_force)
         uw1 = uw0 if wheel_force_end is None else self._vector(wheel_force_end, uw0)
         zero = np.zeros(self.n_contacts)

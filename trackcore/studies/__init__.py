@@ -18,7 +18,8 @@ from .common import Progress, Study, StudyOutput, quiet
 __all__ = ["Study", "StudyOutput", "STUDIES", "register", "study_names", "get_study", "run_study"]
 
 #: Study modules, in the order ``trackcore study all`` runs them.
-_MODULES = ("table3", "table4", "figure5", "two_dof_mass", "figure6", "figure7", "figure8", "figure9")
+_MODULES = ("table3", "table4", "figure5", "two_dof_mass", "figure6", "figure7", "figure8", "figure9",
+            "impact_models")
 
 STUDIES: dict[str, Study] = {}
 
