@@ -346,3 +346,22 @@ def test_split_parameters_routes_each_name():
         split_parameters({"wheel_masss": "1"})
     with pytest.raises(ParameterError, match="static_wheel_load"):
         split_parameters({"static_wheel_load": "heavy"})
+
+
+def test_reduced_track_disk_cache_round_trip(tmp_path, monkeypatch):
+    """A reduced two-rail track written to the cache directory is read back (a 'hit')
+    with the same matrices and input names; another model option is another file."""
+    from trackcore.interaction.track import clear_cache
+
+    monkeypatch.setenv("TRACKCORE_CACHE", str(tmp_path))
+    clear_cache()
+    first = build_track("fe3d_rigid_sleeper", options=SMALL_MESH, f_max=3000)
+    assert first.info["cache"] == "miss" and len(list(tmp_path.glob("impact-*.npz"))) == 1
+    clear_cache()
+    again = build_track("fe3d_rigid_sleeper", options=SMALL_MESH, f_max=3000)
+    assert again.info["cache"] == "hit"
+    assert again.state_space.input_names == ("wheel_force_left", "wheel_force_right")
+    np.testing.assert_array_equal(again.state_space.A, first.state_space.A)
+    build_track("fe3d_rigid_sleeper", options=dict(SMALL_MESH, load_position="midspan"), f_max=3000)
+    assert len(list(tmp_path.glob("impact-*.npz"))) == 2
+    clear_cache()

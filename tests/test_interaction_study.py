@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from trackcore.studies import impact_models, run_study, study_names
-from trackcore.studies.impact_models import jenkins_p2
+from trackcore.studies.impact_models import jenkins_model_exact, jenkins_p2
 
 
 def test_study_is_registered():
@@ -25,6 +25,30 @@ def test_jenkins_formula_without_damping_is_the_momentum_exchange():
         u = angle * v * mu / (mu + mt)
         assert jenkins_p2(v, angle, 0.0, mu, mt, kt, 0.0) == pytest.approx(u * math.sqrt(kt * (mu + mt)), rel=1e-12)
         assert jenkins_p2(v, angle, 1e5, mu, mt, kt, 2e4) < 1e5 + u * math.sqrt(kt * (mu + mt))
+
+
+def test_jenkins_model_exact_against_numerical_integration():
+    """The damped single-dof solution (wheel and track mass on K_t, C_t, started with the
+    momentum-exchange velocity) against scipy's Runge-Kutta integration of
+    (M_u + M_t) y'' + C_t y' + K_t y = 0: peaks of the contact force -M_u y'' and of the
+    track force K_t y + C_t y' within 1e-5 (the sampling of the peak).  Undamped, the
+    track-force peak is Jenkins' formula."""
+    from scipy.integrate import solve_ivp
+
+    mu, mt, kt, ct, v, angle = 600.0, 126.0, 1.08e8, 1.53e5, 27.8, 0.01
+    contact, track = jenkins_model_exact(v, angle, 0.0, mu, mt, kt, ct)
+    m = mu + mt
+    u = angle * v * mu / m
+    sol = solve_ivp(lambda t, x: [x[1], -(ct * x[1] + kt * x[0]) / m], (0, 0.03), [0.0, u], method="DOP853",
+                    rtol=1e-12, atol=1e-15, dense_output=True)
+    t = np.linspace(0, 0.03, 300001)
+    y, yd = sol.sol(t)
+    ydd = -(ct * yd + kt * y) / m
+    assert contact == pytest.approx(np.max(-mu * ydd), rel=1e-5)
+    assert track == pytest.approx(np.max(kt * y + ct * yd), rel=1e-5)
+    undamped = jenkins_model_exact(v, angle, 0.0, mu, mt, kt, 0.0)
+    assert undamped[1] == pytest.approx(jenkins_p2(v, angle, 0.0, mu, mt, kt, 0.0), rel=1e-8)
+    assert undamped[0] == pytest.approx(undamped[1] * mu / m, rel=1e-8)
 
 
 def test_fast_variant_on_a_small_mesh():

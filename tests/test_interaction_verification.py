@@ -147,6 +147,32 @@ def test_second_order_convergence_on_a_smooth_case():
     assert 3.5 < ratio < 4.5
 
 
+def test_linear_limit_of_a_suspended_wheel_on_a_rigid_rail():
+    """Wheel (600 kg) on a primary suspension (1.2 MN/m, 20 kN s/m) to a 3000 kg sprung
+    mass, on a rigid rail, under a tiny roughness (0.1 um, faded in smoothly): steady
+    force amplitude r / |alpha_w + 1/k_H| with the suspended wheel's receptance in closed
+    form, 1/alpha_w = -w^2 m_w + k* - k*^2 / (k* - w^2 m_s), k* = k_1 + i w c_1.
+    Tolerance 0.1 %: what is left of the start transient (measured <= 2e-4)."""
+    veh = Vehicle(primary_stiffness=1.2e6, primary_damping=2e4, sprung_mass=3000.0)
+    c_h = HertzContact().constant(veh.wheel_radius)
+    k_h = linearised_stiffness(veh.static_wheel_load, c_h)
+    speed, amplitude = 20.0, 1e-7
+    for f in (20.0, 200.0, 1000.0):
+        w = 2 * np.pi * f
+        fade = max(0.1, 10 / f)
+
+        def roughness(s, wavelength=speed / f, fade=fade):
+            x = np.clip(np.asarray(s) / speed / fade, 0.0, 1.0)
+            return amplitude * np.sin(2 * np.pi * np.asarray(s) / wavelength) * x * x * (3 - 2 * x)
+
+        st = InteractionStepper(RigidTrack(1), veh, c_h, [roughness], speed=speed, max_step=1e-5)
+        res = integrate(st, fade + max(0.1, 5 / f))
+        k_star = veh.primary_stiffness + 1j * w * veh.primary_damping
+        inv_alpha = -w**2 * veh.wheel_mass + k_star - k_star**2 / (k_star - w**2 * veh.sprung_mass)
+        expected = amplitude / abs(1 / inv_alpha + 1 / k_h)
+        assert _steady_amplitude(res, f, 4) == pytest.approx(expected, rel=1e-3)
+
+
 def test_static_equilibrium_is_exact_at_the_start(fe2d_track):
     """Without an irregularity nothing moves: over 2000 steps the contact force stays at
     the static load to round-off (1e-12 relative), and the initial rail deflection is the

@@ -17,14 +17,14 @@ from .irregularity import (KINDS, DippedJoint, Irregularity, RoundedFlat, Sine, 
                            make_irregularity, rail_profile_trajectory, read_profile_csv, wheel_centre_trajectory)
 from .result import CSV_COLUMNS, SUMMARY_KEYS, ImpactResult, loss_of_contact_time
 from .solver import DEFAULT_TIME_STEP, METHODS, integrate, make_stepper, simulate_impact, split_parameters
-from .stepper import (InteractionStepper, ModalTrack, NewmarkTrack, RigidTrack, VehicleStepper, check_time_step,
-                      foh_coefficients, solve_contact)
+from .stepper import (InteractionStepper, ModalDecomposition, ModalTrack, NewmarkTrack, RigidTrack, VehicleStepper,
+                      check_time_step, foh_coefficients, modal_decomposition, solve_contact)
 from .track import DEFAULT_F_MAX, DEFAULT_TOLERANCE, ImpactTrack, build_track
 from .vehicle import Vehicle, VehicleModel
 
 __all__ = [
     "simulate_impact", "make_stepper", "integrate", "split_parameters", "build_track", "ImpactTrack", "ImpactResult",
-    "InteractionStepper", "ModalTrack", "NewmarkTrack", "RigidTrack", "VehicleStepper",
+    "InteractionStepper", "ModalTrack", "ModalDecomposition", "modal_decomposition", "NewmarkTrack", "RigidTrack", "VehicleStepper",
     "Vehicle", "VehicleModel", "HertzContact", "hertz_constant", "contact_ellipse", "hertz_force",
     "linearised_stiffness", "static_compression", "Irregularity", "WheelFlat", "RoundedFlat", "DippedJoint",
     "Sine", "TabulatedProfile", "make_irregularity", "wheel_centre_trajectory", "rail_profile_trajectory",

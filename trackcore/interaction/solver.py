@@ -98,7 +98,7 @@ def make_stepper(track: ImpactTrack | None, vehicle: Vehicle, contact: HertzCont
     elif method == "full":
         part = NewmarkTrack(track.system)
     else:
-        part = ModalTrack(track.state_space)
+        part = ModalTrack(modal=track.modal)
     if track is not None:
         n_contacts = track.n_contacts
         if n_contacts == 2 and contact_spacing is None:

@@ -29,6 +29,7 @@ step), sub-stepping internally at ``max_step``; its state can be read and restor
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
@@ -39,7 +40,7 @@ from ..parameters import ParameterError
 from .contact import linearised_stiffness, static_compression
 from .vehicle import Vehicle, VehicleModel
 
-__all__ = ["foh_coefficients", "ModalTrack", "NewmarkTrack", "RigidTrack", "VehicleStepper",
+__all__ = ["foh_coefficients", "ModalDecomposition", "modal_decomposition", "ModalTrack", "NewmarkTrack", "RigidTrack", "VehicleStepper",
            "InteractionStepper", "solve_contact", "check_time_step", "STEPS_PER_HERTZ_PERIOD"]
 
 #: The internal step must be at most the period of the wheel on the linearised Hertz
@@ -74,28 +75,45 @@ class _Cache(dict):
         return value
 
 
+class ModalDecomposition(NamedTuple):
+    """A = V diag(eigenvalues) V^{-1} of a state space, with V^{-1} B (``bm``) and the
+    displacement and velocity output rows C V (``cd``, ``cv``)."""
+
+    eigenvalues: np.ndarray
+    bm: np.ndarray
+    cd: np.ndarray
+    cv: np.ndarray
+
+
+def modal_decomposition(ss, *, max_condition: float = 1e10) -> ModalDecomposition:
+    """The :class:`ModalDecomposition` of a track state space (x = (q, q'), one
+    displacement and one velocity output per input); ArithmeticError if A is too close
+    to defective or not asymptotically stable."""
+    lam, V = np.linalg.eig(ss.A)
+    cond = np.linalg.cond(V)
+    if not np.isfinite(cond) or cond > max_condition:
+        raise ArithmeticError(f"state matrix too close to defective for modal stepping (cond(V)={cond:.3g})")
+    if np.any(lam.real >= 0):
+        raise ArithmeticError("track state-space model is not asymptotically stable")
+    p = ss.C.shape[0] // 2
+    if p != ss.B.shape[1]:
+        raise ValueError(f"expected one displacement output per input, got {p} for {ss.B.shape[1]}")
+    cm = ss.C @ V
+    return ModalDecomposition(lam, np.linalg.solve(V, ss.B), cm[:p], cm[p:])
+
+
 class ModalTrack:
     """A reduced track (:class:`trackcore.statespace.StateSpace`, x = (q_r, q_r'),
     outputs rail displacements then velocities) stepped exactly in its modal
-    coordinates z = V^{-1} x for force inputs linear over each step."""
+    coordinates z = V^{-1} x for force inputs linear over each step.  Give the state
+    space, or its :func:`modal_decomposition` (computed once per track and shared)."""
 
-    def __init__(self, ss, *, max_condition: float = 1e10):
-        lam, V = np.linalg.eig(ss.A)
-        cond = np.linalg.cond(V)
-        if not np.isfinite(cond) or cond > max_condition:
-            raise ArithmeticError(f"state matrix too close to defective for modal stepping (cond(V)={cond:.3g})")
-        if np.any(lam.real >= 0):
-            raise ArithmeticError("track state-space model is not asymptotically stable")
-        self.eigenvalues = lam
-        self.n_contacts = ss.B.shape[1]
-        p = ss.C.shape[0] // 2
-        if p != self.n_contacts:
-            raise ValueError(f"expected one displacement output per input, got {p} for {self.n_contacts}")
-        self._bm = np.linalg.solve(V, ss.B)
-        cm = ss.C @ V
-        self._cd, self._cv = cm[:p], cm[p:]
-        self._V = V
-        self.z = np.zeros(lam.size, dtype=complex)
+    def __init__(self, ss=None, *, modal: ModalDecomposition | None = None):
+        modal = modal if modal is not None else modal_decomposition(ss)
+        self.eigenvalues = modal.eigenvalues
+        self.n_contacts = modal.bm.shape[1]
+        self._bm, self._cd, self._cv = modal.bm, modal.cd, modal.cv
+        self.z = np.zeros(self.eigenvalues.size, dtype=complex)
         self._cache = _Cache()
         self._pending = None
 

@@ -61,6 +61,17 @@ class ImpactTrack:
     tolerance: float
     build_time_s: float
     info: dict = field(default_factory=dict)
+    _modal: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def modal(self):
+        """The reduced model's :func:`~trackcore.interaction.stepper.modal_decomposition`,
+        computed once (an eigenvalue problem of the state matrix)."""
+        if self._modal is None:
+            from .stepper import modal_decomposition
+
+            self._modal = modal_decomposition(self.state_space)
+        return self._modal
 
     @property
     def n_contacts(self) -> int:
@@ -95,11 +106,12 @@ def _system_hash(system: SecondOrderSystem, settings: dict) -> str:
     return h.hexdigest()[:24]
 
 
-def _load(path):
+def _load(path, system):
     with np.load(path, allow_pickle=False) as d:
         info = json.loads(str(d["info"]))
         return ReducedSystem(mass=d["mass"], damping=d["damping"], stiffness=d["stiffness"],
-                             input_matrix=d["input"], output_matrix=d["output"], info=info)
+                             input_matrix=d["input"], output_matrix=d["output"], info=info,
+                             input_names=system.input_names, output_names=system.output_names)
 
 
 def _save(path, red: ReducedSystem) -> None:
@@ -120,7 +132,7 @@ def _reduce(system, model_name, f_max, tolerance, cache, progress):
         path = home / f"impact-{model_name}-{_system_hash(system, settings)}.npz"
         if path.is_file():
             try:
-                red = _load(path)
+                red = _load(path, system)
                 red.info["cache"] = "hit"
                 return red
             except (OSError, ValueError, KeyError):

@@ -55,6 +55,28 @@ def jenkins_p2(speed, angle, static_load, wheel_mass, track_mass, track_stiffnes
         1.0 - ct * math.pi / (4.0 * math.sqrt(kt * (mu + mt)))) * math.sqrt(kt * mu)
 
 
+def jenkins_model_exact(speed, angle, static_load, wheel_mass, track_mass, track_stiffness, track_damping):
+    """Jenkins' model solved without the small-damping approximation: the wheel (M_u)
+    and the track mass (M_t) move together on K_t, C_t after the joint gives the pair
+    the downward velocity u = angle V M_u / (M_u + M_t) (momentum exchange of the rigid
+    contact); y = (u / w_d) e^{-s t} sin(w_d t).  Returns the peaks [N] of the contact
+    force P0 - M_u y'' and of the track force P0 + K_t y + C_t y' (arrays over
+    ``speed`` [m/s]); underdamped tracks only."""
+    mu, mt, kt, ct = wheel_mass, track_mass, track_stiffness, track_damping
+    m = mu + mt
+    wn = math.sqrt(kt / m)
+    zeta = ct / (2.0 * math.sqrt(kt * m))
+    if not zeta < 1.0:
+        raise ValueError(f"the equivalent track is overdamped (damping ratio {zeta:.3g})")
+    s, wd = zeta * wn, wn * math.sqrt(1.0 - zeta**2)
+    t = np.linspace(0.0, 1.5 * 2 * math.pi / wd, 30001)
+    y = np.exp(-s * t) * np.sin(wd * t) / wd                       # per unit initial velocity
+    yd = np.exp(-s * t) * (np.cos(wd * t) - s / wd * np.sin(wd * t))
+    ydd = -2.0 * s * yd - wn**2 * y
+    u = angle * np.asarray(speed, dtype=float) * mu / m
+    return static_load + u * np.max(-mu * ydd), static_load + u * np.max(kt * y + ct * yd)
+
+
 def equivalent_track(params: TrackParameters, f_min: float = 5.0, f_max: float = 100.0) -> tuple:
     """(M_t [kg], K_t [N/m], C_t [N s/m]) of a single mass-spring-damper with the
     dynamic stiffness of the infinite discretely supported track above a sleeper
@@ -155,6 +177,11 @@ def _columns(res: ImpactModelsResult):
     for tag, track in (("table1_equivalent_track", (mt, kt, ct)), ("british_track", JENKINS_BR_TRACK)):
         header.append(f"jenkins_p2_n|{tag}")
         cols.append(jenkins_p2(res.speeds_kmh / 3.6, JOINT_ANGLE, veh.static_wheel_load, veh.wheel_mass, *track))
+    contact, track_force = jenkins_model_exact(res.speeds_kmh / 3.6, JOINT_ANGLE, veh.static_wheel_load,
+                                               veh.wheel_mass, mt, kt, ct)
+    header += ["jenkins_model_exact_contact_n|table1_equivalent_track",
+               "jenkins_model_exact_track_force_n|table1_equivalent_track"]
+    cols += [contact, track_force]
     return header, cols
 
 
@@ -179,6 +206,9 @@ def plot(path, res: ImpactModelsResult) -> Path:
                             (JENKINS_BR_TRACK, "Jenkins P2, British track values", "k:")):
         ax[0, 1].plot(v, jenkins_p2(v / 3.6, JOINT_ANGLE, veh.static_wheel_load, veh.wheel_mass, *track) / 1e3,
                       ls, lw=2, label=text)
+    contact, _ = jenkins_model_exact(v / 3.6, JOINT_ANGLE, veh.static_wheel_load, veh.wheel_mass,
+                                     *res.equivalent_track)
+    ax[0, 1].plot(v, contact / 1e3, "k-.", lw=1.5, label="Jenkins' model solved exactly, contact force")
     v_c = 3.6 * math.sqrt(veh.static_wheel_load * veh.wheel_radius / veh.wheel_mass)
     ax[0, 0].axvline(v_c, color="k", lw=0.8, ls=":", label=f"rigid-track loss of contact, {v_c:.0f} km/h")
     ax[0, 0].set_title(f"new wheel flat, {FLAT_LENGTH * 1e3:g} mm (wheel-centre trajectory)")
@@ -242,6 +272,10 @@ def markdown(res: ImpactModelsResult) -> str:
                         (JENKINS_BR_TRACK, "Jenkins P2, British track values (245 kg, 150 MN/m, 55.1 kN s/m)")):
         rows.append([name, *[_k(x) for x in jenkins_p2(v / 3.6, JOINT_ANGLE, veh.static_wheel_load,
                                                         veh.wheel_mass, *track)]])
+    contact, track_force = jenkins_model_exact(v / 3.6, JOINT_ANGLE, veh.static_wheel_load, veh.wheel_mass, mt, kt, ct)
+    rows.append(["Jenkins' model solved exactly, Table 1 equivalent track: contact force",
+                 *[_k(x) for x in contact]])
+    rows.append(["the same: track force (spring and damper)", *[_k(x) for x in track_force]])
     text += [f"\n## Dipped joint: P2 force (contact force low-passed at {P2_CUTOFF_HZ:g} Hz, peak)\n",
              markdown_table(head, rows)]
     rows = [[f"{label_of(label)}, {c}", *[f"{1e3 * x:.2f}" for x in res.loss[(c, label)]]]
