@@ -365,3 +365,24 @@ def test_reduced_track_disk_cache_round_trip(tmp_path, monkeypatch):
     build_track("fe3d_rigid_sleeper", options=dict(SMALL_MESH, load_position="midspan"), f_max=3000)
     assert len(list(tmp_path.glob("impact-*.npz"))) == 2
     clear_cache()
+
+
+@pytest.mark.parametrize("model, options", [("two_dof", {}), ("fe3d_rigid_sleeper", SMALL_MESH)])
+def test_fast_loops_repeat_the_generic_loop(model, options):
+    """The unrolled BLAS loops of a modal track give the generic loop's results to
+    round-off: a suspended wheel (wheelset), a flat, a force input varying over the
+    communication step and an extra irregularity input."""
+    track = build_track(model, options=options, f_max=3000)
+    veh = Vehicle(primary_stiffness=1e6, primary_damping=1e4, sprung_mass=4000.0)
+    out = []
+    for fast in (True, False):
+        st = make_stepper(track, veh, HertzContact(), WheelFlat(0.05, position=0.02), speed=25.0, time_step=1e-5)
+        st.fast = fast
+        rec = [st.advance(1e-3, wheel_force=0.0, wheel_force_end=2e3 * (k % 3), irregularity=1e-6 * k,
+                          irregularity_end=1e-6 * (k + 1), record=True) for k in range(5)]
+        out.append((np.vstack([r["contact_force"] for r in rec]), np.vstack([r["rail_displacement"] for r in rec]),
+                    np.vstack([r["wheel_displacement"] for r in rec]), st.get_state()))
+    for a, b in zip(out[0][:3], out[1][:3]):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.max(np.abs(b)))
+    np.testing.assert_allclose(out[0][3], out[1][3], rtol=1e-8, atol=1e-12)
+    assert np.max(out[0][0]) > 1.2e5

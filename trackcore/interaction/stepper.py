@@ -36,12 +36,16 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from scipy.linalg import blas as _scipy_blas
+
 from ..parameters import ParameterError
 from .contact import linearised_stiffness, static_compression
 from .vehicle import Vehicle, VehicleModel
 
 __all__ = ["foh_coefficients", "ModalDecomposition", "modal_decomposition", "ModalTrack", "NewmarkTrack", "RigidTrack", "VehicleStepper",
            "InteractionStepper", "solve_contact", "check_time_step", "STEPS_PER_HERTZ_PERIOD"]
+
+_blas = (_scipy_blas.zaxpy, _scipy_blas.zdotu)
 
 #: The internal step must be at most the period of the wheel on the linearised Hertz
 #: spring divided by this (see :func:`check_time_step` and ``docs/interaction.md``).
@@ -130,6 +134,22 @@ class ModalTrack:
             both = np.ascontiguousarray(np.hstack([GD, G1]))      # one product per step
             cphi = self._cd * phi[None, :]
             c = self._cache.put(h, (phi, both, cphi, (self._cd @ GD).real, (self._cd @ G1).real))
+        return c
+
+    def fast_coefficients(self, h):
+        """Per contact i: contiguous complex vectors (phi, gd_i, g1_i, cd_i) and the
+        real sensitivities sd, s1 (lists of lists) for the BLAS loop of
+        :meth:`InteractionStepper._fast_steps`."""
+        key = ("fast", h)
+        c = self._cache.get(key)
+        if c is None:
+            phi, g0, g1 = foh_coefficients(self.eigenvalues, h)
+            col = lambda a: [np.ascontiguousarray(a[:, i]) for i in range(a.shape[1])]  # noqa: E731
+            G1 = g1[:, None] * self._bm
+            GD = g0[:, None] * self._bm - G1
+            c = self._cache.put(key, (np.ascontiguousarray(phi), col(GD), col(G1),
+                                      [np.ascontiguousarray(r) for r in self._cd],
+                                      (self._cd @ GD).real.tolist(), (self._cd @ G1).real.tolist()))
         return c
 
     def set_static(self, forces) -> None:
@@ -295,6 +315,20 @@ class VehicleStepper:
             c = self._cache.put(h, (phi, g0 - g1, g1[:, w:], g1[:, :w], g1[:w, :w]))
         return c
 
+    def fast_coefficients(self, h):
+        """(Phi, gd_c, g1_c, g0_e, g1_e) as lists of lists: the state transition, the
+        contact-force columns of G_0 - G_1 and G_1, and the other inputs' columns of G_0
+        and G_1 (for :meth:`InteractionStepper._fast_steps`)."""
+        key = ("fast", h)
+        c = self._cache.get(key)
+        if c is None:
+            phi, gd, g1_ext, g1_c, _ = self._coefficients(h)
+            w = self.n_wheels
+            g0 = gd + np.hstack([g1_c, g1_ext])
+            c = self._cache.put(key, (phi.tolist(), gd[:, :w].tolist(), g1_c.tolist(), g0[:, w:].tolist(),
+                                      g1_ext.tolist()))
+        return c
+
     def set_static(self, wheel_displacement, sprung_force) -> None:
         self.x = self.model.static_state(wheel_displacement, sprung_force)
 
@@ -425,7 +459,10 @@ class InteractionStepper:
     (contact force W, track deflected by it, wheel at u_rail + (W/C_H)^(2/3) - r(0)).
     The vehicle force on the wheel [N, down] is the input of :meth:`advance`; by default
     it is W without a suspension (the static load goes through it) and 0 with one (W then
-    acts on the sprung mass)."""
+    acts on the sprung mass).  ``fast``: step a modal track with the unrolled BLAS loops
+    (default; False: the generic loop, same arithmetic)."""
+
+    fast = True
 
     def __init__(self, track, vehicle: Vehicle, hertz_constant: float, irregularities=None, *, speed: float,
                  max_step: float, contact_spacing: float | None = None, start_distance: float = 0.0):
@@ -551,6 +588,10 @@ class InteractionStepper:
             self.n_contacts, n)
         r_end = r_end + ri0[:, None] + (ri1 - ri0)[:, None] * frac[None, :]
         self.wheel_force = uw0
+        if self.fast and isinstance(self.track, ModalTrack):
+            if self.n_contacts == 1:
+                return self._fast_single(n, hs, uw0, uw1, r_end, t_end, record)
+            return self._fast_steps(n, hs, uw0, uw1, r_end, t_end, record)
         rec = None
         if record:
             rec = {k: np.empty((n, self.n_contacts)) for k in
@@ -582,3 +623,137 @@ class InteractionStepper:
         if rec is not None:
             rec["time"] = t_end
         return rec
+
+    def _fast_single(self, n, hs, uw0, uw1, r_end, t_end, record):
+        """:meth:`_fast_steps` for one contact, unrolled (the common case)."""
+        zaxpy, zdotu = _blas
+        track, veh = self.track, self._vehicle
+        phi, (gd,), (g1,), (cd,), ((sd,),), ((s1,),) = track.fast_coefficients(hs)
+        P, vgd, vg1, vg0e, vg1e = veh.fast_coefficients(hs)
+        nv = len(P)
+        ext0 = uw0.tolist() + self._sprung.tolist()
+        dext = ((uw1 - uw0) / n).tolist() + [0.0] * self._sprung.size
+        ne = len(ext0)
+        c0 = [sum(vg0e[i][k] * ext0[k] + vg1e[i][k] * dext[k] for k in range(ne)) for i in range(nv)]
+        c1 = [sum(vg0e[i][k] * dext[k] for k in range(ne)) for i in range(nv)]
+        a = [vgd[i][0] for i in range(nv)]
+        b = [vg1[i][0] for i in range(nv)]
+        g = s1 - b[0]
+        constant = self.hertz_constant
+        z = np.array(track.z, dtype=complex)
+        x = veh.x.tolist()
+        f = float(self.force[0])
+        delta = float(self.delta[0])
+        r_list = r_end[0].tolist()
+        rows = range(nv)
+        out_f, out_d, out_w, out_u = [], [], [], []
+        sqrt = math.sqrt
+        for j in range(n):
+            np.multiply(phi, z, out=z)
+            if f != 0.0:
+                z = zaxpy(gd, z, a=f)
+            u_free = zdotu(cd, z).real
+            xf = []
+            for i in rows:
+                acc = a[i] * f + c0[i] + j * c1[i]
+                pi = P[i]
+                for k in rows:
+                    acc += pi[k] * x[k]
+                xf.append(acc)
+            d0 = xf[0] - u_free + r_list[j]
+            if d0 > 0.0:
+                delta = _solve_one(d0, g, constant, delta if 0.0 < delta < d0 else d0)
+                f = constant * delta * sqrt(delta)
+                z = zaxpy(g1, z, a=f)
+            else:
+                f, delta = 0.0, d0
+            x = [xf[i] + b[i] * f for i in rows]
+            if record:
+                out_f.append(f)
+                out_d.append(delta)
+                out_w.append(x[0])
+                out_u.append(u_free + s1 * f)
+        track.z = z
+        veh.x = np.array(x)
+        self.force, self.delta = np.array([f]), np.array([delta])
+        self.r = r_end[:, -1].copy()
+        self.time = float(t_end[-1])
+        self.wheel_force = uw1
+        if not record:
+            return None
+        col = lambda v: np.array(v).reshape(n, 1)  # noqa: E731
+        return dict(contact_force=col(out_f), compression=col(out_d), wheel_displacement=col(out_w),
+                    rail_displacement=col(out_u), irregularity=r_end.T.copy(), time=t_end)
+
+    def _fast_steps(self, n, hs, uw0, uw1, r_end, t_end, record):
+        """The loop of :meth:`_steps` for a modal track: the track's vectors updated by
+        BLAS in place, the small vehicle and the contact in Python floats (the same
+        arithmetic as the generic loop, less overhead)."""
+        zaxpy, zdotu = _blas
+        track, veh = self.track, self._vehicle
+        nc = self.n_contacts
+        phi, gd, g1, cd, sd, s1 = track.fast_coefficients(hs)
+        P, vgd, vg1, vg0e, vg1e = veh.fast_coefficients(hs)
+        nv = len(P)
+        ext0 = uw0.tolist() + self._sprung.tolist()
+        dext = ((uw1 - uw0) / n).tolist() + [0.0] * self._sprung.size
+        # other inputs over sub-step j: e_j = G0e (ext0 + j d) + G1e d
+        c0 = [sum(vg0e[i][k] * ext0[k] + vg1e[i][k] * dext[k] for k in range(len(ext0))) for i in range(nv)]
+        c1 = [sum(vg0e[i][k] * dext[k] for k in range(len(ext0))) for i in range(nv)]
+        varying = any(dext)
+        gw = [[s1[a][b] - vg1[a][b] for b in range(nc)] for a in range(nc)]     # S_r - S_w
+        g_matrix = np.array(gw)
+        constant = self.hertz_constant
+        z = np.array(track.z, dtype=complex)
+        x = veh.x.tolist()
+        f = self.force.tolist()
+        delta = self.delta.tolist()
+        r_all = r_end.T.tolist()
+        if record:
+            out_f = np.empty((n, nc))
+            out_d = np.empty((n, nc))
+            out_w = np.empty((n, nc))
+            out_u = np.empty((n, nc))
+        rng_c, rng_v = range(nc), range(nv)
+        for j in range(n):
+            np.multiply(phi, z, out=z)
+            for i in rng_c:
+                if f[i] != 0.0:
+                    z = zaxpy(gd[i], z, a=f[i])
+            u_free = [zdotu(cd[i], z).real for i in rng_c]
+            xf = [sum(P[i][k] * x[k] for k in rng_v) + sum(vgd[i][k] * f[k] for k in rng_c)
+                  + (c0[i] + j * c1[i] if varying else c0[i]) for i in rng_v]
+            r = r_all[j]
+            if nc == 1:
+                d0 = xf[0] - u_free[0] + r[0]
+                if d0 > 0.0:
+                    guess = delta[0]
+                    xd = _solve_one(d0, gw[0][0], constant, guess if 0.0 < guess < d0 else d0)
+                    fn = [constant * xd * math.sqrt(xd)]
+                    delta = [xd]
+                else:
+                    fn, delta = [0.0], [d0]
+            else:
+                fa, da = solve_contact([xf[i] - u_free[i] + r[i] for i in rng_c], g_matrix, constant,
+                                       np.array(delta))
+                fn, delta = fa.tolist(), da.tolist()
+            for i in rng_c:
+                if fn[i] != 0.0:
+                    z = zaxpy(g1[i], z, a=fn[i])
+            x = [xf[i] + sum(vg1[i][k] * fn[k] for k in rng_c) for i in rng_v]
+            f = fn
+            if record:
+                out_f[j] = f
+                out_d[j] = delta
+                out_w[j] = x[:nc]
+                out_u[j] = [u_free[a] + sum(s1[a][b] * f[b] for b in rng_c) for a in rng_c]
+        track.z = z
+        veh.x = np.array(x)
+        self.force, self.delta = np.array(f), np.array(delta)
+        self.r = r_end[:, -1].copy()
+        self.time = float(t_end[-1])
+        self.wheel_force = uw1
+        if not record:
+            return None
+        return dict(contact_force=out_f, compression=out_d, wheel_displacement=out_w, rail_displacement=out_u,
+                    irregularity=r_end.T.copy(), time=t_end)
