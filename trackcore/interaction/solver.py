@@ -199,6 +199,7 @@ def simulate_impact(model_name: str = "fe2d", params: TrackParameters | None = N
     meta = dict(model=model_name, method=method, options=track.options,
                 reduction_f_max_hz=track.f_max if reduced else None,
                 track_states=stepper.track.n_states, track_build_time_s=track.build_time_s,
+                reduction_converged=track.info.get("converged") if reduced else None,
                 irregularity=first_irr.describe() if isinstance(first_irr, Irregularity) else {},
                 load_position=track.load_position)
     if progress is not None:

@@ -80,13 +80,15 @@ class _Cache(dict):
 
 
 class ModalDecomposition(NamedTuple):
-    """A = V diag(eigenvalues) V^{-1} of a state space, with V^{-1} B (``bm``) and the
-    displacement and velocity output rows C V (``cd``, ``cv``)."""
+    """A = V diag(eigenvalues) V^{-1} of a real state space, one mode of each conjugate
+    pair kept: ``eigenvalues``, V^{-1} B (``bm``) and the displacement and velocity
+    output rows C V (``cd``, ``cv``, doubled for the pairs); outputs are Re(cd z)."""
 
     eigenvalues: np.ndarray
     bm: np.ndarray
     cd: np.ndarray
     cv: np.ndarray
+    n_states: int
 
 
 def modal_decomposition(ss, *, max_condition: float = 1e10) -> ModalDecomposition:
@@ -103,7 +105,18 @@ def modal_decomposition(ss, *, max_condition: float = 1e10) -> ModalDecompositio
     if p != ss.B.shape[1]:
         raise ValueError(f"expected one displacement output per input, got {p} for {ss.B.shape[1]}")
     cm = ss.C @ V
-    return ModalDecomposition(lam, np.linalg.solve(V, ss.B), cm[:p], cm[p:])
+    bm = np.linalg.solve(V, ss.B)
+    # A is real: its complex eigenvalues come in conjugate pairs (LAPACK returns them
+    # exactly conjugate, with conjugate eigenvectors), and for real inputs the two modal
+    # coordinates of a pair stay conjugate.  Keep one of each pair, doubled in the
+    # outputs (Re(c z) + Re(conj(c) conj(z)) = 2 Re(c z)): half the work per step.
+    upper = lam.imag > 0
+    real = lam.imag == 0
+    if np.count_nonzero(lam.imag < 0) != np.count_nonzero(upper):
+        raise ArithmeticError("eigenvalues of the real state matrix are not in conjugate pairs")
+    keep = upper | real
+    weight = np.where(upper[keep], 2.0, 1.0)
+    return ModalDecomposition(lam[keep], bm[keep], cm[:p, keep] * weight, cm[p:, keep] * weight, lam.size)
 
 
 class ModalTrack:
@@ -115,15 +128,12 @@ class ModalTrack:
     def __init__(self, ss=None, *, modal: ModalDecomposition | None = None):
         modal = modal if modal is not None else modal_decomposition(ss)
         self.eigenvalues = modal.eigenvalues
+        self.n_states = modal.n_states               # of the state space (pairs counted twice)
         self.n_contacts = modal.bm.shape[1]
         self._bm, self._cd, self._cv = modal.bm, modal.cd, modal.cv
         self.z = np.zeros(self.eigenvalues.size, dtype=complex)
         self._cache = _Cache()
         self._pending = None
-
-    @property
-    def n_states(self) -> int:
-        return self.eigenvalues.size
 
     def _coefficients(self, h):
         c = self._cache.get(h)
@@ -181,11 +191,12 @@ class ModalTrack:
 
     def set_state(self, values) -> None:
         a = np.asarray(values, dtype=float)
-        self.z = a[: self.n_states] + 1j * a[self.n_states:]
+        m = self.z.size
+        self.z = a[:m] + 1j * a[m:]
 
     @property
     def state_size(self) -> int:
-        return 2 * self.n_states
+        return 2 * self.z.size
 
 
 class RigidTrack:

@@ -3,8 +3,9 @@ passive state space over the band 10 Hz .. f_max, kept for reuse in this process
 on disk.
 
 Reduction: Models 2-4 by rational Arnoldi (:func:`trackcore.reduction.arnoldi_reduce`,
-:data:`ARNOLDI_STEPS` steps per expansion point), which reaches the wide band an impact
-needs (5 kHz) in seconds where the greedy Krylov reduction of the FMUs takes minutes;
+:data:`ARNOLDI_STEPS` steps per expansion point until its error estimate meets the
+tolerance), which reaches the wide band an impact needs (5 kHz) in well under a minute
+where the greedy Krylov reduction of the FMUs takes several on Model 3;
 Model 5 by its own cached reduction; Model 1 is exact (no reduction).  The reduced
 matrices are cached in ``$TRACKCORE_CACHE`` or ``~/.cache/trackcore`` under a hash of
 the full model's matrices and the reduction settings, so a changed model or setting
@@ -37,10 +38,11 @@ __all__ = ["ImpactTrack", "build_track", "DEFAULT_F_MAX", "DEFAULT_TOLERANCE", "
 #: force's convergence with the band).
 DEFAULT_F_MAX = 5000.0
 DEFAULT_TOLERANCE = 0.01
-#: Arnoldi steps per expansion point.
-ARNOLDI_STEPS = 20
+#: Arnoldi steps per expansion point, tried in turn until the reduction's error estimate
+#: meets the tolerance (20 suffices for narrow bands; Models 2-4 at 5 kHz need 46).
+ARNOLDI_STEPS = (20, 46)
 #: Bump when the reduction of this module changes (part of the cache key).
-_VERSION = 1
+_VERSION = 2
 
 _CACHE: dict = {}
 
@@ -139,9 +141,19 @@ def _reduce(system, model_name, f_max, tolerance, cache, progress):
                 pass
     if progress is not None:
         progress(f"{model_name}: reducing {system.n_dofs} dofs over 10-{f_max:g} Hz (Arnoldi)")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a non-converged estimate is reported in info
-        red = arnoldi_reduce(system, f_max=f_max, tolerance=tolerance, steps=ARNOLDI_STEPS)
+    for steps in ARNOLDI_STEPS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # not converged: more steps, then a warning below
+            red = arnoldi_reduce(system, f_max=f_max, tolerance=tolerance, steps=steps)
+        if red.info.get("converged"):
+            break
+        if progress is not None:
+            progress(f"{model_name}: error estimate {red.info.get('estimate', float('nan')):.3g} > {tolerance:g} "
+                     f"with {steps} Arnoldi steps")
+    else:
+        warnings.warn(f"{model_name}: the reduction to {f_max:g} Hz did not reach tolerance={tolerance:g} "
+                      f"(estimate {red.info.get('estimate', float('nan')):.3g})", RuntimeWarning, stacklevel=3)
+    red.info["arnoldi_steps"] = steps
     red.info["cache"] = "miss"
     if path is not None:
         _save(path, red)
