@@ -6,8 +6,8 @@ accuracy, with the ratio.
     python benchmarks/impact_benchmark.py             # the timing table
     python benchmarks/impact_benchmark.py --accuracy  # also the accuracy tables
 
-The accuracy tables (``--accuracy``, several minutes): the peak force against the
-reduction band and the time step, the reduced against the full FE model (Models 2-4),
+The accuracy tables (``--accuracy``, ~15 minutes): the peak force against the
+reduction band (and the FMUs' own 2 kHz reduction) and the time step, the reduced against the full FE model (Models 2-4),
 and the linear limit against the analytical receptance.  Speed is measured here, never
 asserted in tests.  Rows are :class:`Case` entries: a wheel-on-track FMU row is one more
 entry of :func:`timing_cases`.
@@ -126,11 +126,12 @@ def accuracy_tables() -> None:
         track = build_track("fe2d")
         ref[kmh] = simulate_impact("fe2d", irregularity=FLAT, speed=kmh / 3.6, track=track, method="full",
                                    time_step=1e-6)
-    print(f"{'f_max [Hz]':>10s} {'states':>7s} {'build [s]':>10s} {'peak err 50 km/h':>17s} {'hist 50':>8s} "
-          f"{'peak err 100 km/h':>18s} {'hist 100':>9s}")
-    for f_max in (2000.0, 3000.0, 4000.0, 5000.0, 6000.0):
+    print(f"{'f_max [Hz]':>10s} {'reduction':>9s} {'states':>7s} {'build [s]':>10s} {'peak err 50 km/h':>17s} "
+          f"{'hist 50':>8s} {'peak err 100 km/h':>18s} {'hist 100':>9s}")
+    for f_max, reduction in ((2000.0, "krylov"), (2000.0, "arnoldi"), (3000.0, "arnoldi"), (4000.0, "arnoldi"),
+                             (5000.0, "arnoldi"), (6000.0, "arnoldi")):
         t0 = time.perf_counter()
-        track = build_track("fe2d", f_max=f_max)
+        track = build_track("fe2d", f_max=f_max, reduction=reduction)
         build = time.perf_counter() - t0
         cells = []
         for kmh in (50.0, 100.0):
@@ -140,8 +141,8 @@ def accuracy_tables() -> None:
             hist = np.max(np.abs(red.contact_force[:, 0] - full.contact_force[::ratio, 0][: red.time.size]))
             cells += [f"{100 * (red.peak_force() / full.peak_force() - 1):+.3f} %",
                       f"{100 * hist / full.peak_force():.3f} %"]
-        print(f"{f_max:10.0f} {track.n_states:7d} {build:10.1f} {cells[0]:>17s} {cells[1]:>8s} {cells[2]:>18s} "
-              f"{cells[3]:>9s}", flush=True)
+        print(f"{f_max:10.0f} {reduction:>9s} {track.n_states:7d} {build:10.1f} {cells[0]:>17s} {cells[1]:>8s} "
+              f"{cells[2]:>18s} {cells[3]:>9s}", flush=True)
 
     print("\n## Peak force of Model 2 (5 kHz) against the time step, relative to h = 1e-6 s")
     track = build_track("fe2d")

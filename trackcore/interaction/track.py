@@ -162,11 +162,12 @@ def _reduce(system, model_name, f_max, tolerance, cache, progress):
 
 def build_track(model_name: str, params: TrackParameters | None = None, options: dict | None = None, *,
                 f_max: float = DEFAULT_F_MAX, tolerance: float = DEFAULT_TOLERANCE, cache: bool = True,
-                progress=None) -> ImpactTrack:
+                reduction: str = "arnoldi", progress=None) -> ImpactTrack:
     """Build registry model ``model_name`` with ``params`` and ``options`` and reduce it
     over 10 Hz .. ``f_max`` [Hz] (in (10, 20000]) to ``tolerance`` (in (0, 0.1]); with
     ``cache`` reuse an identical earlier build of this process or a cached reduction on
-    disk.  ``progress(str)`` hears about a reduction."""
+    disk.  ``reduction``: 'arnoldi' (default) or 'krylov' (the model's own reduction, as
+    the FMUs use it; not cached on disk).  ``progress(str)`` hears about a reduction."""
     spec = registry.get_model(model_name)
     if not spec.is_system:
         raise ParameterError(f"model {model_name} is analytical: an impact simulation needs a system model")
@@ -182,14 +183,17 @@ def build_track(model_name: str, params: TrackParameters | None = None, options:
         raise ParameterError(f"f_max must lie in (10, 20000] Hz, got {f_max!r}")
     if not (0.0 < tolerance <= 0.1):
         raise ParameterError(f"tolerance must lie in (0, 0.1], got {tolerance!r}")
-    key = (model_name, tuple(sorted(params.as_dict().items())), tuple(sorted(opts.items())), f_max, tolerance)
+    if reduction not in ("arnoldi", "krylov"):
+        raise ParameterError(f"reduction must be 'arnoldi' or 'krylov', got {reduction!r}")
+    key = (model_name, tuple(sorted(params.as_dict().items())), tuple(sorted(opts.items())), f_max, tolerance,
+           reduction)
     if cache and key in _CACHE:
         return _CACHE[key]
     t0 = time.perf_counter()
     system = spec.build(params, **opts)
     if system.n_dofs <= DIRECT_MAX_DOFS:
         ss = _state_space_model(system)
-    elif _has_own_reduction(system):
+    elif _has_own_reduction(system) or reduction == "krylov":
         if progress is not None:
             progress(f"{model_name}: reducing over 10-{f_max:g} Hz (the model's own cached reduction)")
         ss = _state_space_model(system, f_max=f_max, tolerance=tolerance)
