@@ -4,32 +4,18 @@ The user-facing check of a track FMU: drive it with a broadband force through a
 co-simulation master, read the rail displacement, and recover the receptance
 H(f) = displacement / force [m/N] to compare with the analytical solution.
 
-Multisine (preferred).  u(t_k) = sum_l A_l cos(2 pi f_l t_k + phi_l) on the DFT lines
-f_l = k_l df of a period T = N h = 1 / df (N samples of the communication step h [s]).
-Once the transient has died out the response is periodic too, and the ratio of the
-DFTs of one period of response and force at the excited lines is exact: no leakage,
-no window, no noise.  Schroeder phases keep the crest factor low.
+    ms = design_multisine(20.0, 2000.0, step_size=2e-5)        # lines every 5 Hz
+    force = ms.signal(4)                                       # [N], held per step
+    f, h = receptance_from_multisine(ms, force, displacement)  # [Hz], [m/N]
 
-Zero-order hold.  A co-simulation master holds each input sample over the step
-(t_k, t_k + h).  The response sampled at t_k to the held sequence u_k is, per line,
-
-    R_d / U_d = sum_n H(f + n/h) sinc((f + n/h) h) exp(-i pi (f + n/h) h),
-
-the ZOH-equivalent discrete transfer function (sinc x = sin(pi x) / (pi x)).  The n = 0
-term is H(f) sinc(f h) exp(-i pi f h): a magnitude loss and a half-step delay, which
-:func:`zero_order_hold_factor` removes exactly.  The n != 0 terms are aliases of H at
-f + n/h and are not corrected.  They depend on how fast the model's receptance falls
-above 2 kHz: measured at 2 kHz for Model 2 (table in :mod:`trackcore.timestepping`) they
-are below 0.015 % for h <= 2e-5 s, 0.3-0.8 % for h = 5e-5 s and 9-14 % for h = 1e-4 s
-(Model 1, whose receptance falls as f^-2, about 3 % at 1e-4 s) -- pick h accordingly.
-
-Timing convention.  A master reads the outputs after each doStep: ``response[k]`` is
-then the value at t_{k+1} = (k + 1) h, i.e. one step later than the force sample
-``force[k]`` that was held over (t_k, t_{k+1}).  ``timing="end"`` (default) accounts for
-that (factor exp(+i 2 pi f h)); ``timing="start"`` is for responses sampled at t_k.
-
-H1 (alternative for random excitation): H1 = S_uy / S_uu from scipy.signal's csd and
-welch, with the same hold correction; it has leakage and variance the multisine has not.
+Multisine (preferred): once the transient has died out, the ratio of the DFTs of one
+period of response and force at the excited lines is exact (no leakage, no window);
+Schroeder phases keep the crest factor low.  The zero-order hold of the master (sinc(f h)
+and a half-step delay) is divided out exactly (:func:`zero_order_hold_factor`); its
+aliases are not (``docs/time_stepping.md`` gives their size).  Timing: a master reads the
+outputs after each doStep, so ``response[k]`` is the value one step after ``force[k]``
+(``timing="end"``, the default).  H1 (:func:`h1_receptance`) is the alternative for random
+excitation, with leakage and variance the multisine has not.
 """
 from __future__ import annotations
 
@@ -46,8 +32,6 @@ __all__ = [
     "receptance_from_multisine",
     "periodicity_error",
     "h1_receptance",
-    "FmuSession",
-    "simulate_fmu_held_input",
 ]
 
 
@@ -195,122 +179,3 @@ def h1_receptance(force, response, step_size: float, *, nperseg: int = 4096, tim
     if correct_hold:
         h = h / zero_order_hold_factor(f, step_size, timing)
     return f, h
-
-
-class FmuSession:
-    """An FMI 2.0 co-simulation FMU instantiated with fmpy (``fmpy.fmi2.FMU2Slave``), for
-    scripts and tests: ``with FmuSession(path, logger=print) as s: ...``.
-
-    ``s.fmu`` is the FMU2Slave, ``s.vr[name]`` the value reference of a variable;
-    :meth:`initialise` sets start values by name and initialises; :meth:`run` drives
-    one input with a held sequence.  logger: callable(status: int, message: str) that
-    receives the FMU's log messages (logging is switched on when given)."""
-
-    def __init__(self, fmu_path, *, logger=None, instance_name: str = "trackcore"):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        self.model_description = read_model_description(str(fmu_path))
-        self.variables = {v.name: v for v in self.model_description.modelVariables}
-        self.vr = {name: v.valueReference for name, v in self.variables.items()}
-        self._unzip = extract(str(fmu_path))
-        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzip,
-                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                             instanceName=instance_name)
-        self._logger = logger
-        self._callbacks = None
-        if logger is not None:
-            from fmpy import calloc, free
-            from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-
-            def _log(env, name, status, category, message):
-                logger(int(status), message.decode("utf-8", errors="replace"))
-
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(_log)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:
-                from ctypes import byref
-
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(byref(cb))
-            except Exception:  # pragma: no cover - the proxy only formats printf arguments
-                pass
-            self._callbacks = cb
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logger is not None)
-        self.time = 0.0
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def close(self) -> None:
-        """Free the instance (and unload the library)."""
-        if self.fmu is not None:
-            self.fmu.freeInstance()
-            self.fmu = None
-            import shutil
-            shutil.rmtree(self._unzip, ignore_errors=True)
-
-    def set(self, values: dict) -> None:
-        """Set variables by name, each with the setter of its type."""
-        for name, value in values.items():
-            v = self.variables[name]
-            if v.type == "Real":
-                self.fmu.setReal([v.valueReference], [float(value)])
-            elif v.type in ("Integer", "Enumeration"):
-                self.fmu.setInteger([v.valueReference], [int(value)])
-            elif v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [bool(value)])
-            else:
-                self.fmu.setString([v.valueReference], [str(value)])
-
-    def get(self, names) -> list:
-        """Real values of variables ``names``."""
-        return self.fmu.getReal([self.vr[n] for n in names])
-
-    def initialise(self, start_values: dict | None = None, start_time: float = 0.0) -> None:
-        """setupExperiment, start values, enter/exit initialisation mode."""
-        self.fmu.setupExperiment(startTime=start_time)
-        self.set(start_values or {})
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.time = start_time
-
-    def run(self, force, step_size: float, *, input_name="wheel_force",
-            outputs=("rail_displacement", "rail_velocity")) -> np.ndarray:
-        """force[k] [N] set before step k and held over it; returns the outputs read
-        after each step, shape (len(force), len(outputs)).  ``input_name``: one input,
-        or a sequence of m inputs with force of shape (n, m).  A rejected step raises
-        ``fmpy.fmi1.FMICallException``."""
-        names = [input_name] if isinstance(input_name, str) else list(input_name)
-        vr_in = [self.vr[n] for n in names]
-        vr_out = [self.vr[o] for o in outputs]
-        u = np.asarray(force, dtype=float).reshape(len(force), len(names)).tolist()
-        out = np.empty((len(u), len(vr_out)))
-        fmu, t0 = self.fmu, self.time
-        for k, uk in enumerate(u):
-            fmu.setReal(vr_in, uk)
-            fmu.doStep(t0 + k * step_size, step_size)
-            out[k] = fmu.getReal(vr_out)
-        self.time = t0 + len(u) * step_size
-        return out
-
-
-def simulate_fmu_held_input(fmu_path, force, step_size: float, *, start_values: dict | None = None,
-                            input_name: str = "wheel_force", outputs=("rail_displacement", "rail_velocity"),
-                            logger=None) -> np.ndarray:
-    """Run a co-simulation FMU with fmpy from rest: force[k] [N] held over step k of
-    h [s]; returns the outputs read after each step, shape (len(force), len(outputs)).
-    input_name: one input or a sequence of them (force then (n, m), see
-    :meth:`FmuSession.run`); start_values: parameter name -> value; logger: see
-    :class:`FmuSession`."""
-    with FmuSession(fmu_path, logger=logger) as s:
-        s.initialise(start_values)
-        out = s.run(force, step_size, input_name=input_name, outputs=outputs)
-        s.fmu.terminate()
-    return out

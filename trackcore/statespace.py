@@ -1,42 +1,35 @@
-"""First-order state-space models and their exact zero-order-hold stepping.
+"""First-order state-space models, their exact zero-order-hold stepping, and the
+conversion of a (reduced) second-order track model.
 
     x' = A x + B u,    y = C x + D u
 
-For a (reduced) second-order track model M q'' + C q' + K q = B_f f with displacement
-outputs L q, the state is x = (q, q') and the outputs are (L q, L q'): rail
-displacements [m] then rail velocities [m/s] under the loads; u are the wheel forces
-[N].  D = 0 (a force does not move the rail instantly).
+For M q'' + C q' + K q = B_f f with displacement outputs L q, the state is x = (q, q')
+and the outputs are (L q, L q'): rail displacements [m] then rail velocities [m/s] under
+the loads; u are the wheel forces [N]; D = 0.
 
-:class:`ZohStepper` advances the state over a communication step h with the input held
-constant (zero-order hold, how FMI co-simulation masters and fmpy apply inputs).  It is
-exact for that input: in the modal coordinates z = V^{-1} x of A = V diag(lambda) V^{-1},
+    ss = state_space_model(system, f_max=2000.0)     # reduces a large system first
+    stepper = ZohStepper(ss); y = stepper.step(u, h) # input held over h [s]
 
-    z_{k+1} = exp(lambda h) z_k + (exp(lambda h) - 1) / lambda * (V^{-1} B) u_k,
-
-so a step costs O(number of states).  The coefficients are cached per h and recomputed
-when h changes (variable communication step size).
-
-Effect of the hold on identified responses: with the input held over each step, the
-response identified from the sampled input sequence u_k and the sampled outputs is the
-ZOH-equivalent discrete transfer function, which below the Nyquist frequency is
-
-    H_id(f) ~ H(f) sinc(f h) exp(-i pi f h)     (+ aliases of H at f + n/h),
-
-a magnitude loss sinc(f h) = sin(pi f h)/(pi f h) and a half-step delay.  At 2 kHz:
-h = 1e-5 s gives -0.07 % and -3.6 deg; h = 1e-4 s gives -6.4 % and -36 deg.  Pick h
-with that in mind, or divide the identified response by sinc(f h) exp(-i pi f h) as
-:mod:`trackcore.identification` does.  The aliases are negligible for h <= 2e-5 s but
-not at coarse steps (Model 2 at 2 kHz: 0.3 % for h = 5e-5 s, ~9 % for h = 1e-4 s); the
-table is in :mod:`trackcore.timestepping`.
+:class:`ZohStepper` is exact for an input held over each step (how FMI masters apply
+inputs), in modal coordinates, O(states) per step; the effect of the hold on identified
+responses is in ``docs/time_stepping.md``.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["StateSpace", "state_space_from_second_order", "ZohStepper"]
+from .parameters import ParameterError
+from .reduction import ReducedSystem, reduce
+from .system import SecondOrderSystem
+
+__all__ = ["StateSpace", "state_space_from_second_order", "state_space_model", "ZohStepper", "DIRECT_MAX_DOFS"]
+
+#: Systems with at most this many dofs go to the state space without reduction.
+DIRECT_MAX_DOFS = 40
 
 
 @dataclass
@@ -108,7 +101,6 @@ class ZohStepper:
         self.eigenvalues = lam
         self._Bm = np.linalg.solve(V, ss.B)
         self._Cm = ss.C @ V
-        self._V = V
         self._D = ss.D
         self._has_feedthrough = bool(np.any(ss.D != 0))
         self._h = None
@@ -169,6 +161,50 @@ class ZohStepper:
             raise ValueError(f"state has {a.size} values, expected {2 * self.z.size}")
         self.z = a[: self.z.size] + 1j * a[self.z.size:]
 
-    def physical_state(self) -> np.ndarray:
-        """State x = V z in the model's own coordinates (q, q')."""
-        return (self._V @ self.z).real
+
+def state_space_model(system: SecondOrderSystem, *, f_max: float = 2000.0, tolerance: float = 0.01,
+                      strategy: str = "krylov", direct_max_dofs: int = DIRECT_MAX_DOFS,
+                      **reduce_options) -> StateSpace:
+    """The state-space model the FMUs step: x = (q_r, q_r'), input the wheel force(s)
+    [N], outputs the rail displacement(s) [m] then velocity(ies) [m/s].
+
+    Systems with at most ``direct_max_dofs`` dofs (Model 1) and
+    :class:`~trackcore.reduction.ReducedSystem` objects are converted directly; larger
+    ones are reduced first by :func:`trackcore.reduction.reduce` with ``strategy``
+    (``f_max`` [Hz], ``tolerance`` and ``reduce_options`` passed on).  The system must be viscous: a
+    hysteretic (loss-factor) stiffness has no causal time-domain form, so it raises
+    :class:`ParameterError`.  ``info``: n_dofs_full, n_states, build_time_s, method,
+    f_max, tolerance, max_error_estimate, max_pole_real_part [1/s] (< 0), and the
+    reduction's own facts."""
+    t_start = time.perf_counter()
+    if not system.is_viscous:
+        raise ParameterError(
+            "hysteretic_stiffness is set (a loss factor: railpad_loss_factor, ballast_loss_factor or "
+            "rail_loss_factor > 0): a time-domain model accepts viscous damping only; give "
+            "railpad_damping / ballast_damping in N s/m and rail_loss_factor=0")
+    if isinstance(system, ReducedSystem):                          # reduced already: convert
+        reduced = system
+        info = dict(system.info)
+        info.setdefault("method", "reduced system (given)")
+        info.setdefault("max_error_estimate", None)
+    elif system.n_dofs <= direct_max_dofs:
+        reduced = system
+        info = dict(method="direct (no reduction)", n_dofs_full=system.n_dofs, max_error_estimate=0.0,
+                    f_max=f_max, tolerance=tolerance)
+    else:
+        reduced = reduce(system, strategy=strategy, f_max=f_max, tolerance=tolerance, **reduce_options)
+        info = dict(reduced.info)
+    if "model" in system.info:
+        info["model"] = system.info["model"]
+    ss = state_space_from_second_order(reduced.mass, reduced.damping, reduced.stiffness, reduced.input_matrix,
+                                       reduced.output_matrix, input_names=system.input_names,
+                                       output_names=system.output_names, info=info)
+    poles = ss.poles()
+    info["max_pole_real_part"] = float(poles.real.max())
+    if not poles.real.max() < 0:
+        raise ArithmeticError(f"state-space model has a pole with Re >= 0 ({poles.real.max():.3g} 1/s): "
+                              "an undamped mode is excited by the input")
+    info["n_states"] = ss.n_states
+    info["build_time_s"] = time.perf_counter() - t_start
+    ss.info = info
+    return ss

@@ -1,4 +1,4 @@
-"""FE3DRigidSleeperTrack.fmu and FE3DFlexibleSleeperTrack.fmu (Models 3 and 4, issue 4)
+"""FE3DRigidSleeperTrack.fmu and FE3DFlexibleSleeperTrack.fmu (Models 3 and 4)
 through fmpy: model description, identification of the 2x2 receptance with independent
 left and right excitation, statics, state, errors and a second master (libcosim).
 
@@ -23,8 +23,8 @@ from fmpy.validation import validate_fmu
 
 from trackcore import identification as ident
 from trackcore import registry
-from trackcore.fmi import TABLE1_PARAMETERS
-from trackcore.identification import FmuSession
+from trackcore.parameters import TABLE1_PARAMETERS
+from trackcore.fmu_host import FmuSession
 from trackcore.parameters import TrackParameters
 
 P0 = TrackParameters()
@@ -70,7 +70,7 @@ def test_variables_and_model_structure(fmus, name):
         x = v[p]
         assert (x.causality, x.variability, x.initial) == ("parameter", "fixed", "exact")
         assert_parameter_as_in_library(x, p)
-    for option, (default, _) in registry.get_model(FMUS[name]).options.items():
+    for option, (default, *_) in registry.get_model(FMUS[name]).options.items():
         assert type(default)(v[option].start) == default
     assert float(v["reduction_f_max"].start) == 2000.0
 
@@ -115,7 +115,7 @@ def identified(fmus):
 @pytest.mark.parametrize("name", FMUS)
 def test_identified_2x2_receptance_matches_the_full_fe_model(identified, name):
     """All four entries within 1 % of max_ij |H_ij(f)| at every line 20 Hz - 2 kHz (the
-    reduction target of issue 3 is 1 %; measured 0.07 % / 0.09 %).  Model 4's transfer
+    reduction target is 1 %; measured 0.07 % / 0.09 %).  Model 4's transfer
     receptance, where it is at least 2 % of the point receptance, also within 2 % of
     itself (measured 0.8 %); Model 3's is ~1e-4 of the point receptance (the seats are
     nearly conjugate points, see docs/results_3d.md) and only the normalised bound

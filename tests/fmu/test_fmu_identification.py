@@ -1,5 +1,5 @@
 """Receptance identified from time-domain fmpy runs of the FMUs, compared with
-frequency-domain references (the user-facing contract of issue 3).
+frequency-domain references (the user-facing contract of the FMUs).
 
 Excitation: periodic Schroeder multisine (trackcore.identification), wheel force held
 over each communication step by an fmpy FMU2Slave loop; transient periods discarded,
@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from scipy.signal import find_peaks
 
+from trackcore import fmu_host
 from trackcore import identification as ident
 from trackcore import registry
 from trackcore.models import two_dof
@@ -32,7 +33,7 @@ def identify(path, *, step_size, frequency_resolution, transient_periods, start_
              correct_hold=True, f_min=20.0, f_max=2000.0):
     ms = ident.design_multisine(f_min, f_max, step_size, frequency_resolution=frequency_resolution)
     force = ms.signal(transient_periods + 2)
-    y = ident.simulate_fmu_held_input(path, force, step_size, start_values=start_values,
+    y = fmu_host.simulate_fmu_held_input(path, force, step_size, start_values=start_values,
                                       outputs=("rail_displacement",))[:, 0]
     f, h = ident.receptance_from_multisine(ms, force, y, correct_hold=correct_hold)
     return f, h, ident.periodicity_error(ms, y)
@@ -107,7 +108,7 @@ def test_hold_correction_is_what_makes_h_1e4_usable(fmus):
 def test_fe2d_fmu_matches_the_full_fe_model(fmus):
     """FE2DTrack with its defaults (the paper's Model 2: 67 sleepers, 8 elements per
     span, free ends) vs the unreduced FE receptance: within 1 % at every line from 20 Hz
-    to 2 kHz, the pinned-pinned band included (the reduction target of issue 3 is 1 %;
+    to 2 kHz, the pinned-pinned band included (the reduction target is 1 %;
     h = 2e-5 s keeps aliases below 0.05 %).  Slowest pole of the reduced model ~ -41 1/s:
     4 transient periods (0.8 s) leave < 1e-12 of the transient."""
     f, h, periodic = identify(fmus["FE2DTrack"], step_size=2e-5, frequency_resolution=5.0, transient_periods=4)

@@ -1,7 +1,7 @@
 """Several FMUs in one host process, and a second, independent co-simulation master.
 
 pythonfmu runs every FMU in the host's one interpreter with one ``sys.modules``; the
-FMUs must not see each other's code (issue 3).  Each case runs in a spawned child
+FMUs must not see each other's code.  Each case runs in a spawned child
 process.  References: each FMU run alone (same process, after the others were freed),
 and fmpy's FMU2Slave loop for libcosimpy (OSP libcosim, its own FMI loader: FMI
 Library)."""
@@ -14,7 +14,7 @@ import numpy as np
 from fmu_helpers import load_build_fmus, run_in_child
 from fmu_children import fmus_in_one_process, libcosim_run
 
-from trackcore.identification import simulate_fmu_held_input
+from trackcore.fmu_host import simulate_fmu_held_input
 
 
 def test_both_fmus_and_two_instances_in_one_process(fmus):

@@ -1,0 +1,127 @@
+"""Helpers of the native-FMU tests: the FMU variable records of a model, read from the
+pythonfmu slave class of its FMU script (``fmus/*.py``) until ``trackcore.fmi.variables``
+provides them, exported FMUs, and fmpy-driven runs."""
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: registry model -> (FMU script module, slave class) of the pythonfmu FMUs
+SCRIPTS = {"two_dof": ("two_dof_track", "TwoDofTrack"), "fe2d": ("fe2d_track", "FE2DTrack")}
+
+
+def pythonfmu_variables(model: str) -> list:
+    """The variables of the pythonfmu FMU of ``model`` as export records (name, type,
+    causality, variability, initial, start, description, unit, min, max), in
+    registration (= value reference) order, taken from an instance of its slave class:
+    the same declarations pythonfmu writes into that FMU's model description."""
+    from trackcore.export import Variable
+
+    try:  # the shared declarations, once the FMI package provides them
+        from trackcore.fmi.variables import model_variables
+    except ImportError:
+        model_variables = None
+    if model_variables is not None:
+        return list(model_variables(model))
+    scripts = str(ROOT / "fmus")
+    if scripts not in sys.path:
+        sys.path.insert(0, scripts)
+    module, cls = SCRIPTS[model]
+    slave = getattr(importlib.import_module(module), cls)(instance_name="variables")
+    out = []
+    for v in slave.vars.values():
+        kind = {"UnitReal": "Real", "Real": "Real", "BoundedInteger": "Integer", "Integer": "Integer",
+                "Boolean": "Boolean", "String": "String"}[type(v).__name__]
+        start = v.getter() if v.causality.name in ("input", "parameter") else None
+        out.append(Variable(name=v.name, type=kind, causality=v.causality.name, variability=v.variability.name,
+                            initial=None if v.initial is None else v.initial.name, start=start,
+                            description=v.description or "", unit=getattr(v, "unit", None),
+                            min=getattr(v, "min", None), max=getattr(v, "max", None)))
+    return out
+
+
+def fmutool_executable() -> str | None:
+    """fmu-manipulation-toolbox's ``fmutool`` (beside this Python, or on PATH)."""
+    import shutil
+
+    beside = Path(sys.executable).parent / "fmutool"
+    return str(beside) if beside.exists() else shutil.which("fmutool")
+
+
+def units():
+    """Unit definitions (unit -> SI base-unit exponents) of the FMU variables."""
+    try:
+        from trackcore.fmi.variables import UNITS
+    except ImportError:
+        from trackcore.fmi import UNITS
+    return UNITS
+
+
+def synthetic_state_space():
+    """A small two-rail model with every feature the general C path has: two inputs
+    (wheel_force_left/right), four outputs, oscillating pairs and real (overdamped)
+    modes.  Three masses [kg] on springs [N/m] and dashpots [N s/m]; the third dof is
+    overdamped.  Returns (state space, variable records) with an Integer, a String and a
+    Boolean parameter besides a Real one."""
+    import numpy as np
+
+    from trackcore.export import Variable
+    from trackcore.statespace import state_space_from_second_order
+
+    M = np.diag([30.0, 150.0, 5.0])
+    K = np.array([[6e8, -4e8, 0.0], [-4e8, 5e8, -1e8], [0.0, -1e8, 1.2e8]])
+    C = np.array([[3e4, -1e4, 0.0], [-1e4, 2e4, 0.0], [0.0, 0.0, 4e5]])
+    Bf = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    L = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    ss = state_space_from_second_order(M, C, K, Bf, L, input_names=("wheel_force_left", "wheel_force_right"),
+                                       output_names=("rail_displacement_left", "rail_displacement_right"))
+    real = lambda name, causality, unit, **kw: Variable(name=name, type="Real", causality=causality, unit=unit,  # noqa: E731
+                                                        variability="continuous", **kw)
+    variables = [
+        real("wheel_force_left", "input", "N", start=0.0, description="left wheel force [N]"),
+        real("wheel_force_right", "input", "N", start=0.0, description="right wheel force [N]"),
+        real("rail_displacement_left", "output", "m", initial="calculated"),
+        real("rail_displacement_right", "output", "m", initial="calculated"),
+        real("rail_velocity_left", "output", "m/s", initial="calculated"),
+        real("rail_velocity_right", "output", "m/s", initial="calculated"),
+        Variable(name="railpad_stiffness", type="Real", causality="parameter", variability="fixed", initial="exact",
+                 start=6e8, unit="N/m", min=0.0),
+        Variable(name="n_sleepers", type="Integer", causality="parameter", variability="fixed", initial="exact",
+                 start=3, min=1),
+        Variable(name="ends", type="String", causality="parameter", variability="fixed", initial="exact",
+                 start="free"),
+        Variable(name="symmetric", type="Boolean", causality="parameter", variability="fixed", initial="exact",
+                 start=True),
+        Variable(name="n_states", type="Integer", causality="calculatedParameter", variability="fixed",
+                 initial="calculated", min=0),
+    ]
+    return ss, variables
+
+
+def zoh_reference(ss, forces, steps):
+    """Outputs of trackcore.statespace.ZohStepper for the held ``forces`` (rows) and
+    step sizes, and the round-off bound of a second modal implementation, per output:
+    eps * cond(V) * max over time of sum_k |(C V)_k z_k|.  cond(V) enters because the
+    modal input rows of a conjugate pair, from one solve with V, are conjugate only to
+    a backward error of that order, and the C stepper keeps one row of each pair.  The
+    stepper's eigen-decomposition runs with the BLAS thread setting of the export
+    (trackcore.export.fmu.blas_thread_limit), so that both start from the same modal
+    data: another thread count changes V by round-off (well inside the bound, but not
+    bit for bit)."""
+    import numpy as np
+
+    from trackcore.export.fmu import blas_thread_limit
+    from trackcore.statespace import ZohStepper
+
+    with blas_thread_limit():
+        stepper = ZohStepper(ss)
+        _, V = np.linalg.eig(ss.A)  # the stepper's own decomposition (same call, same data)
+    Cm = np.asarray(ss.C) @ V
+    y, sums = [], []
+    for f, h in zip(np.asarray(forces, dtype=float).reshape(len(steps), -1), steps):
+        y.append(stepper.step(f, float(h)))
+        sums.append(np.abs(Cm * stepper.z[None, :]).sum(axis=1))
+    return np.array(y), np.finfo(float).eps * np.linalg.cond(V) * np.array(sums).max(axis=0)
