@@ -356,14 +356,14 @@ def test_reduced_track_disk_cache_round_trip(tmp_path, monkeypatch):
     monkeypatch.setenv("TRACKCORE_CACHE", str(tmp_path))
     clear_cache()
     first = build_track("fe3d_rigid_sleeper", options=SMALL_MESH, f_max=3000)
-    assert first.info["cache"] == "miss" and len(list(tmp_path.glob("impact-*.npz"))) == 1
+    assert first.info["cache"] == "miss" and len(list(tmp_path.glob("fe3d_rigid_sleeper-*.npz"))) == 1
     clear_cache()
     again = build_track("fe3d_rigid_sleeper", options=SMALL_MESH, f_max=3000)
     assert again.info["cache"] == "hit"
     assert again.state_space.input_names == ("wheel_force_left", "wheel_force_right")
     np.testing.assert_array_equal(again.state_space.A, first.state_space.A)
     build_track("fe3d_rigid_sleeper", options=dict(SMALL_MESH, load_position="midspan"), f_max=3000)
-    assert len(list(tmp_path.glob("impact-*.npz"))) == 2
+    assert len(list(tmp_path.glob("fe3d_rigid_sleeper-*.npz"))) == 2
     clear_cache()
 
 

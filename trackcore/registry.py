@@ -21,7 +21,8 @@ import numpy as np
 from . import analytical
 from .models import ballast, fe2d, fe3d, two_dof
 from .parameters import TABLE1_PARAMETERS, ModelOption, ParameterError, TrackParameters
-from .reduction import ReducedSystem, cache, reduce
+from .reduction import ReducedSystem, reduce
+from .reduction import cache as cache_module
 from .statespace import StateSpace, state_space_model
 from .system import SecondOrderSystem
 
@@ -185,30 +186,35 @@ def build_system(name: str, params: TrackParameters | None = None, **options) ->
 
 def reduced_model(name: str, params: TrackParameters | None = None, *, f_max: float = 2000.0,
                   tolerance: float = 0.01, f_min: float = 10.0, progress: Callable[[dict], None] | None = None,
-                  system: SecondOrderSystem | None = None, **options) -> ReducedSystem:
-    """Model ``name`` reduced by its strategy (:class:`ReductionSpec`) so that its
-    receptance is within ``tolerance`` (at most the model's ``max_tolerance``) from
-    ``f_min`` to ``f_max`` [Hz]; read from / written to the disk cache for a cached model
-    (``info["cache"]``: 'hit' or 'miss').  ``system``: the built full model, if at hand;
-    ``progress`` receives the strategy's progress reports (dicts, with ``model``)."""
+                  system: SecondOrderSystem | None = None, strategy: str | None = None, cache: bool | None = None,
+                  settings: dict | None = None, **options) -> ReducedSystem:
+    """Model ``name`` reduced so that its receptance is within ``tolerance`` (at most the
+    model's ``max_tolerance``) from ``f_min`` to ``f_max`` [Hz]; by the model's strategy
+    (:class:`ReductionSpec`) unless ``strategy`` names another, with the strategy's extra
+    ``settings`` (e.g. Arnoldi ``steps``); read from / written to the disk cache for a
+    cached model or when ``cache`` is True (``info["cache"]``: 'hit' or 'miss').
+    ``system``: the built full model, if at hand; ``progress`` receives the strategy's
+    progress reports (dicts, with ``model``)."""
     spec = _system_spec(name)
     params = params or TrackParameters()
     opts = parse_options(name, options)
     how = spec.reduction or ReductionSpec()
     if how.max_tolerance is not None:
         tolerance = min(tolerance, how.max_tolerance)
-    settings = dict(strategy=how.strategy, f_min=float(f_min), f_max=float(f_max), tolerance=float(tolerance))
+    reduction = dict(settings or {}, strategy=strategy or how.strategy, f_min=float(f_min), f_max=float(f_max),
+                     tolerance=float(tolerance))
 
     def tagged(state):
         progress(dict(state, model=name))
 
     def compute() -> ReducedSystem:
         full = system if system is not None else spec.build(params, **opts)
-        return reduce(full, progress=tagged if progress is not None else None, **settings)
+        return reduce(full, progress=tagged if progress is not None else None, **reduction)
 
-    if not how.cached:
+    if not (how.cached if cache is None else cache):
         return compute()
-    return cache.cached_reduction(name, dict(params=params.resolved(), options=opts, reduction=settings), compute)
+    return cache_module.cached_reduction(name, dict(params=params.resolved(), options=opts, reduction=reduction),
+                                         compute)
 
 
 def state_space(name: str, params: TrackParameters | None = None, *, f_max: float = 2000.0, tolerance: float = 0.01,

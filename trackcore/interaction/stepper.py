@@ -33,11 +33,10 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from scipy.linalg import blas as _scipy_blas
 
+from ..linalg import sparse_lu
 from ..parameters import ParameterError
 from .contact import linearised_stiffness, static_compression
 from .vehicle import Vehicle, VehicleModel
@@ -244,6 +243,7 @@ class NewmarkTrack:
         self._M = system.mass.tocsr()
         self._C = system.damping.tocsr()
         self._K = system.stiffness.tocsr()
+        self._ordering = system.lu_ordering
         self._B = np.asarray(system.input_matrix, dtype=float)
         self._L = np.asarray(system.output_matrix, dtype=float)
         self.n_contacts = self._B.shape[1]
@@ -260,21 +260,20 @@ class NewmarkTrack:
     def _factor(self, h):
         c = self._cache.get(h)
         if c is None:
-            s = (self._K + (2.0 / h) * self._C + (4.0 / h**2) * self._M).tocsc()
-            lu = spla.splu(s)
-            x = lu.solve(self._B)
-            c = self._cache.put(h, (lu, x, self._L @ x))
+            solve = sparse_lu(self._K + (2.0 / h) * self._C + (4.0 / h**2) * self._M, ordering=self._ordering)
+            x = solve(self._B)
+            c = self._cache.put(h, (solve, x, self._L @ x))
         return c
 
     def set_static(self, forces) -> None:
         f = np.asarray(forces, dtype=float).reshape(self.n_contacts)
-        self.q = spla.splu(sp.csc_matrix(self._K)).solve(self._B @ f)
+        self.q = sparse_lu(self._K, ordering=self._ordering)(self._B @ f)
         self.v = np.zeros_like(self.q)
 
     def begin(self, h, f_start):
-        lu, x, lx = self._factor(h)
+        solve, x, lx = self._factor(h)
         rhs = (4.0 / h) * (self._M @ self.v) - 2.0 * (self._K @ self.q) + self._B @ f_start
-        dq0 = lu.solve(rhs)
+        dq0 = solve(rhs)
         self._pending = (dq0, x, h)
         return self._L @ (self.q + dq0), lx
 

@@ -1,36 +1,26 @@
 """The track side of an impact simulation: a registry model built and reduced to its
 passive state space over the band 10 Hz .. f_max, kept for reuse in this process and
-on disk.
+on disk (the reduced-model cache of :mod:`trackcore.reduction.cache`).
 
 Reduction: Models 2-4 by rational Arnoldi (:func:`trackcore.reduction.arnoldi_reduce`,
 :data:`ARNOLDI_STEPS` steps per expansion point until its error estimate meets the
 tolerance), which reaches the wide band an impact needs (5 kHz) in well under a minute
-where the greedy Krylov reduction of the FMUs takes several on Model 3;
-Model 5 by its own cached reduction; Model 1 is exact (no reduction).  The reduced
-matrices are cached in ``$TRACKCORE_CACHE`` or ``~/.cache/trackcore`` under a hash of
-the full model's matrices and the reduction settings, so a changed model or setting
-never reads a stale file.
-
-This module is the one place the package imports the reduction.
+where the greedy Krylov reduction of the FMUs takes several on Model 3; Model 5 by its
+own (cached, rational Arnoldi) reduction; Model 1 is exact (no reduction).
+``reduction="krylov"`` uses the FMUs' own reduction instead.
 """
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 import time
 import warnings
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from .. import registry
-from ..models.ballast import cache_directory
 from ..parameters import ParameterError, TrackParameters
-from ..reduction import DIRECT_MAX_DOFS, ReducedSystem, arnoldi_reduce
-from ..reduction import state_space_model as _state_space_model
-from ..statespace import StateSpace
+from ..reduction import ReducedSystem
+from ..statespace import DIRECT_MAX_DOFS, StateSpace, state_space_model
 from ..system import SecondOrderSystem
+from .stepper import modal_decomposition
 
 __all__ = ["ImpactTrack", "build_track", "DEFAULT_F_MAX", "DEFAULT_TOLERANCE", "ARNOLDI_STEPS", "clear_cache"]
 
@@ -41,9 +31,6 @@ DEFAULT_TOLERANCE = 0.01
 #: Arnoldi steps per expansion point, tried in turn until the reduction's error estimate
 #: meets the tolerance (20 suffices for narrow bands; Models 2-4 at 5 kHz need 46).
 ARNOLDI_STEPS = (20, 46)
-#: Bump when the reduction of this module changes (part of the cache key).
-_VERSION = 2
-
 _CACHE: dict = {}
 
 
@@ -70,8 +57,6 @@ class ImpactTrack:
         """The reduced model's :func:`~trackcore.interaction.stepper.modal_decomposition`,
         computed once (an eigenvalue problem of the state matrix)."""
         if self._modal is None:
-            from .stepper import modal_decomposition
-
             self._modal = modal_decomposition(self.state_space)
         return self._modal
 
@@ -92,59 +77,16 @@ class ImpactTrack:
         return self.options.get("load_position")
 
 
-def _has_own_reduction(system) -> bool:
-    return type(system).reduce is not SecondOrderSystem.reduce
-
-
-def _system_hash(system: SecondOrderSystem, settings: dict) -> str:
-    h = hashlib.sha256(json.dumps(dict(settings, version=_VERSION), sort_keys=True).encode())
-    for a in (system.mass, system.damping, system.stiffness):
-        c = a.tocsr()
-        c.sort_indices()
-        for part in (c.indptr, c.indices, c.data):
-            h.update(np.ascontiguousarray(part).tobytes())
-    h.update(np.ascontiguousarray(system.input_matrix).tobytes())
-    h.update(np.ascontiguousarray(system.output_matrix).tobytes())
-    return h.hexdigest()[:24]
-
-
-def _load(path, system):
-    with np.load(path, allow_pickle=False) as d:
-        info = json.loads(str(d["info"]))
-        return ReducedSystem(mass=d["mass"], damping=d["damping"], stiffness=d["stiffness"],
-                             input_matrix=d["input"], output_matrix=d["output"], info=info,
-                             input_names=system.input_names, output_names=system.output_names)
-
-
-def _save(path, red: ReducedSystem) -> None:
-    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-    try:
-        np.savez(tmp, mass=red.mass.toarray(), damping=red.damping.toarray(), stiffness=red.stiffness.toarray(),
-                 input=red.input_matrix, output=red.output_matrix, info=json.dumps(red.info, default=str))
-        tmp.replace(path)
-    except OSError:                                  # unwritable cache: just not cached
-        tmp.unlink(missing_ok=True)
-
-
-def _reduce(system, model_name, f_max, tolerance, cache, progress):
-    settings = dict(model=model_name, f_max=f_max, tolerance=tolerance, steps=ARNOLDI_STEPS)
-    home = cache_directory() if cache else None
-    path = None
-    if home is not None:
-        path = home / f"impact-{model_name}-{_system_hash(system, settings)}.npz"
-        if path.is_file():
-            try:
-                red = _load(path, system)
-                red.info["cache"] = "hit"
-                return red
-            except (OSError, ValueError, KeyError):
-                pass
+def _reduce(system, model_name, params, opts, f_max, tolerance, cache, progress) -> ReducedSystem:
+    """Rational Arnoldi with ARNOLDI_STEPS steps in turn until its estimate meets the
+    tolerance (each attempt cached under its own settings)."""
     if progress is not None:
         progress(f"{model_name}: reducing {system.n_dofs} dofs over 10-{f_max:g} Hz (Arnoldi)")
     for steps in ARNOLDI_STEPS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # not converged: more steps, then a warning below
-            red = arnoldi_reduce(system, f_max=f_max, tolerance=tolerance, steps=steps)
+            red = registry.reduced_model(model_name, params, f_max=f_max, tolerance=tolerance, system=system,
+                                         strategy="arnoldi", cache=cache, settings=dict(steps=steps), **opts)
         if red.info.get("converged"):
             break
         if progress is not None:
@@ -154,9 +96,6 @@ def _reduce(system, model_name, f_max, tolerance, cache, progress):
         warnings.warn(f"{model_name}: the reduction to {f_max:g} Hz did not reach tolerance={tolerance:g} "
                       f"(estimate {red.info.get('estimate', float('nan')):.3g})", RuntimeWarning, stacklevel=3)
     red.info["arnoldi_steps"] = steps
-    red.info["cache"] = "miss"
-    if path is not None:
-        _save(path, red)
     return red
 
 
@@ -191,14 +130,15 @@ def build_track(model_name: str, params: TrackParameters | None = None, options:
         return _CACHE[key]
     t0 = time.perf_counter()
     system = spec.build(params, **opts)
-    if system.n_dofs <= DIRECT_MAX_DOFS:
-        ss = _state_space_model(system)
-    elif _has_own_reduction(system) or reduction == "krylov":
+    if spec.reduction is None or system.n_dofs <= DIRECT_MAX_DOFS:
+        ss = state_space_model(system)
+    elif reduction == "krylov" or spec.reduction.strategy == "arnoldi":
         if progress is not None:
-            progress(f"{model_name}: reducing over 10-{f_max:g} Hz (the model's own cached reduction)")
-        ss = _state_space_model(system, f_max=f_max, tolerance=tolerance)
+            progress(f"{model_name}: reducing over 10-{f_max:g} Hz (the model's own reduction)")
+        ss = state_space_model(registry.reduced_model(model_name, params, f_max=f_max, tolerance=tolerance,
+                                                      system=system, **opts))
     else:
-        ss = _state_space_model(_reduce(system, model_name, f_max, tolerance, cache, progress))
+        ss = state_space_model(_reduce(system, model_name, params, opts, f_max, tolerance, cache, progress))
     track = ImpactTrack(model_name, params, opts, system, ss, f_max, tolerance, time.perf_counter() - t0,
                         info=dict(ss.info))
     if progress is not None and track.is_reduced:
