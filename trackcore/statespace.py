@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .parameters import ParameterError
+from .parameters import NumericalError, ParameterError
+from .linalg import single_blas_thread
 from .reduction import ReducedSystem, reduce
 from .system import SecondOrderSystem
 
@@ -48,10 +49,12 @@ class StateSpace:
     def n_states(self) -> int:
         return self.A.shape[0]
 
+    @single_blas_thread
     def poles(self) -> np.ndarray:
         """Eigenvalues of A [rad/s]."""
         return np.linalg.eigvals(self.A)
 
+    @single_blas_thread
     def frequency_response(self, frequencies_hz) -> np.ndarray:
         """G(i omega) = C (i omega I - A)^{-1} B + D, shape (n_freq, p, m)."""
         f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
@@ -90,13 +93,14 @@ class ZohStepper:
     step.  The state (complex modal coordinates) can be read and restored exactly with
     :meth:`get_state` / :meth:`set_state` (plain lists of floats, JSON-compatible)."""
 
+    @single_blas_thread
     def __init__(self, ss: StateSpace, *, max_condition: float = 1e10):
         lam, V = np.linalg.eig(ss.A)
         cond = np.linalg.cond(V)
         if not np.isfinite(cond) or cond > max_condition:
-            raise ArithmeticError(f"state matrix is too close to defective for modal stepping (cond(V)={cond:.3g})")
+            raise NumericalError(f"state matrix is too close to defective for modal stepping (cond(V)={cond:.3g})")
         if np.any(lam.real >= 0):
-            raise ArithmeticError("state-space model is not asymptotically stable: cannot step it")
+            raise NumericalError("state-space model is not asymptotically stable: cannot step it")
         self.ss = ss
         self.eigenvalues = lam
         self._Bm = np.linalg.solve(V, ss.B)
@@ -150,6 +154,27 @@ class ZohStepper:
             y = y + self._D @ u
         return y
 
+    def try_step(self, u, h: float) -> list[float] | None:
+        """As :meth:`step`, for the FMU's step path: ``u`` a list of floats, outputs
+        returned as a list of floats; when an output would not be finite the state is
+        left unchanged and None returned."""
+        if h != self._h:
+            self._coefficients(h)
+        if self._gamma_vec is not None:
+            z = self._phi * self.z
+            z += self._gamma_vec * u[0]
+        else:
+            z = self._phi * self.z + self._gamma @ np.asarray(u, dtype=float)
+        y = (self._Cm @ z).real
+        if self._has_feedthrough:
+            y = y + self._D @ np.asarray(u, dtype=float)
+        out = y.tolist()
+        for v in out:
+            if v - v != 0.0:                     # inf or NaN
+                return None
+        self.z = z
+        return out
+
     def get_state(self) -> list[float]:
         """State as a flat list of floats (real and imaginary parts)."""
         return np.concatenate([self.z.real, self.z.imag]).tolist()
@@ -162,6 +187,7 @@ class ZohStepper:
         self.z = a[: self.z.size] + 1j * a[self.z.size:]
 
 
+@single_blas_thread
 def state_space_model(system: SecondOrderSystem, *, f_max: float = 2000.0, tolerance: float = 0.01,
                       strategy: str = "krylov", direct_max_dofs: int = DIRECT_MAX_DOFS,
                       **reduce_options) -> StateSpace:
@@ -202,7 +228,7 @@ def state_space_model(system: SecondOrderSystem, *, f_max: float = 2000.0, toler
     poles = ss.poles()
     info["max_pole_real_part"] = float(poles.real.max())
     if not poles.real.max() < 0:
-        raise ArithmeticError(f"state-space model has a pole with Re >= 0 ({poles.real.max():.3g} 1/s): "
+        raise NumericalError(f"state-space model has a pole with Re >= 0 ({poles.real.max():.3g} 1/s): "
                               "an undamped mode is excited by the input")
     info["n_states"] = ss.n_states
     info["build_time_s"] = time.perf_counter() - t_start
