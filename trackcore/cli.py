@@ -10,6 +10,10 @@ Thin: it parses arguments and calls :mod:`trackcore.registry` and
                          [--param NAME=VALUE ...] [--option NAME=VALUE ...]
                          [--csv FILE] [--plot FILE.png]
     trackcore study NAME|all --out DIR
+    trackcore impact MODEL --speed V [--irregularity KIND --irr NAME=VALUE ...]
+                     [--param NAME=VALUE ...] [--option NAME=VALUE ...]
+                     [--load-position sleeper|midspan] [--duration T] [--time-step H]
+                     [--f-max HZ] [--method reduced|full] --out DIR
 
 Misuse (unknown model, parameter, option, study or load case; a value outside its
 range; a problem too large for the machine; an unwritable or unsupported output file)
@@ -19,12 +23,16 @@ and a numerical failure (a result that is not finite or not passive) print one l
 from __future__ import annotations
 
 import argparse
+import math
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from . import registry
 from ._version import __version__
+from .interaction import DEFAULT_F_MAX, DEFAULT_TIME_STEP, KINDS, METHODS
 from .parameters import (MAX_FREQUENCY_POINTS, PARAMETERS, NumericalError, ParameterError, TrackParameters,
                          parameter_info)
 from .reduction import progress_text
@@ -82,6 +90,32 @@ def _parser() -> _Parser:
     r.add_argument("--csv", metavar="FILE", help="write the CSV here (default: stdout)")
     r.add_argument("--plot", metavar="FILE.png", help="also write a magnitude/phase plot")
 
+    i = sub.add_parser("impact", help="time-domain impact of a wheel on a track (CSV, JSON summary, PNG)",
+                       description="A wheel (a wheelset on the two-rail models) on a Hertz contact, rolling "
+                                   "at --speed over an irregularity, integrated with the track from static "
+                                   "equilibrium; writes DIR/impact.csv, DIR/summary.json, DIR/impact.png.")
+    i.add_argument("model", metavar="MODEL", help="registry system model (see `trackcore models`)")
+    i.add_argument("--speed", type=float, required=True, help="wheel speed [m/s], in (0, 150]")
+    i.add_argument("--irregularity", metavar="KIND", help=f"one of {', '.join(KINDS)} (default: none)")
+    i.add_argument("--irr", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="the irregularity's values in SI units: flat length; rounded_flat length, depth; "
+                        "joint angle [rad], length; sine wavelength, amplitude; csv file")
+    i.add_argument("--param", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="track, wheel or contact parameter in SI units (e.g. wheel_mass, static_wheel_load)")
+    i.add_argument("--option", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="model option (see `trackcore models`)")
+    i.add_argument("--load-position", choices=("sleeper", "midspan"),
+                   help="wheel above a sleeper or at mid-span (models with a load_position option)")
+    i.add_argument("--duration", type=float, help="run length [s] (default: until the irregularity has "
+                                                  "passed plus 0.03 s, or 0.1 s)")
+    i.add_argument("--time-step", type=float, default=DEFAULT_TIME_STEP,
+                   help=f"internal time step [s] (default {DEFAULT_TIME_STEP:g})")
+    i.add_argument("--f-max", type=float, default=DEFAULT_F_MAX,
+                   help=f"reduction band of the track [Hz] (default {DEFAULT_F_MAX:g})")
+    i.add_argument("--method", choices=METHODS, default="reduced",
+                   help="reduced state space (default) or the full FE model with Newmark (reference)")
+    i.add_argument("--out", metavar="DIR", required=True, help="output folder (created if missing)")
+
     s = sub.add_parser("study", help="reproduce a study of the paper (CSV, PNG, Markdown)")
     s.add_argument("name", metavar="NAME", help="a study (table3, table4, figure5, ...; a wrong name lists them) "
                                                 "or 'all'")
@@ -127,8 +161,8 @@ def _cmd_parameters(args) -> int:
     return 0
 
 
-def _cmd_receptance(args) -> int:
-    spec = registry.get_model(args.model)
+def _options(spec, args) -> dict[str, str]:
+    """``--option`` pairs with ``--load-position`` folded in."""
     options = _pairs(args.option, "--option")
     if args.load_position is not None:
         if "load_position" not in spec.options:
@@ -136,6 +170,12 @@ def _cmd_receptance(args) -> int:
         if "load_position" in options:
             raise UsageError("give either --load-position or --option load_position, not both")
         options["load_position"] = args.load_position
+    return options
+
+
+def _cmd_receptance(args) -> int:
+    spec = registry.get_model(args.model)
+    options = _options(spec, args)
     params = TrackParameters().replace(**_pairs(args.param, "--param"))
     if not 2 <= args.points <= MAX_FREQUENCY_POINTS:
         raise UsageError(f"--points {args.points}: give 2 to {MAX_FREQUENCY_POINTS} frequencies "
@@ -194,6 +234,54 @@ def _check_plot_file(path: str) -> None:
                          f"{', '.join(sorted(formats))}")
 
 
+def _cmd_impact(args) -> int:
+    from .interaction import make_irregularity, simulate_impact, split_parameters
+
+    spec = registry.get_model(args.model)
+    if not spec.is_system:
+        raise UsageError(f"model {spec.name} is analytical (frequency domain only); impact needs a system model: "
+                         f"{', '.join(n for n in registry.model_names() if registry.get_model(n).is_system)}")
+    options = _options(spec, args)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f"--duration {args.duration:g}: give a positive run length [s]")
+    params, vehicle, contact = split_parameters(_pairs(args.param, "--param"))
+    irr_values = _pairs(args.irr, "--irr")
+    if args.irregularity is None:
+        if irr_values:
+            raise UsageError("--irr needs --irregularity KIND")
+        irregularity = None
+    else:
+        irregularity = make_irregularity(args.irregularity, irr_values, wheel_radius=vehicle.wheel_radius)
+    out = Path(args.out)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    names = ("impact.csv", "summary.json", "impact.png")
+    t0 = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(dir=out, prefix=".impact-") as tmp:   # an unwritable DIR fails here
+            try:
+                result = simulate_impact(spec.name, params, options, vehicle=vehicle, contact=contact,
+                                         irregularity=irregularity, speed=args.speed, duration=args.duration,
+                                         time_step=args.time_step, f_max=args.f_max, method=args.method,
+                                         progress=lambda m: _progress(f"[{time.perf_counter() - t0:6.1f} s] {m}"))
+            except ArithmeticError as exc:       # a non-finite or overflowing history
+                raise NumericalError(f"impact on {spec.name}: {exc}") from None
+            summary = result.summary()
+            tmp = Path(tmp)
+            (tmp / "summary.json").write_text(result.summary_json())
+            result.write_csv(tmp / "impact.csv")
+            result.plot(tmp / "impact.png")
+            for name in names:                   # all three written: move them in together
+                (tmp / name).replace(out / name)
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    _progress(f"[{time.perf_counter() - t0:6.1f} s] peak contact force {summary['peak_contact_force_n'] / 1e3:.4g} kN "
+              f"at {summary['time_of_peak_s']:.4g} s; wrote {', '.join(str(out / n) for n in names)}")
+    return 0
+
+
 def _cmd_study(args) -> int:
     from .studies import get_study, run_study, study_names
 
@@ -211,7 +299,7 @@ def _cmd_study(args) -> int:
 
 
 _COMMANDS = {"models": _cmd_models, "parameters": _cmd_parameters, "receptance": _cmd_receptance,
-             "study": _cmd_study}
+             "study": _cmd_study, "impact": _cmd_impact}
 
 
 def main(argv: list[str] | None = None) -> int:

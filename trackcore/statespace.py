@@ -27,10 +27,47 @@ from .linalg import single_blas_thread
 from .reduction import ReducedSystem, reduce
 from .system import SecondOrderSystem
 
-__all__ = ["StateSpace", "state_space_from_second_order", "state_space_model", "ZohStepper", "DIRECT_MAX_DOFS"]
+__all__ = ["StateSpace", "state_space_from_second_order", "state_space_model", "ZohStepper", "DIRECT_MAX_DOFS",
+           "ModalForm", "modal_form", "MAX_MODAL_CONDITION"]
 
 #: Systems with at most this many dofs go to the state space without reduction.
 DIRECT_MAX_DOFS = 40
+
+#: Largest condition number (1-norm estimate) of the eigenvector matrix accepted for
+#: modal stepping: beyond it A is too close to defective for V^{-1} to be trusted.
+MAX_MODAL_CONDITION = 1e10
+
+
+@dataclass(frozen=True)
+class ModalForm:
+    """A = V diag(eigenvalues) V^{-1} of an asymptotically stable state matrix, with
+    ``V^{-1} B`` (``bm``) and ``C V`` (``cm``); ``condition``: the 1-norm condition
+    estimate of V."""
+
+    eigenvalues: np.ndarray
+    bm: np.ndarray
+    cm: np.ndarray
+    condition: float
+
+
+@single_blas_thread
+def modal_form(A, B, C, *, max_condition: float = MAX_MODAL_CONDITION) -> ModalForm:
+    """The :class:`ModalForm` of (A, B, C); NumericalError if A is too close to defective
+    (condition of V above ``max_condition``) or not asymptotically stable.  The
+    condition comes from the LU factors that also give V^{-1} B (LAPACK gecon: about a
+    tenth of the cost of an SVD of V)."""
+    lam, V = np.linalg.eig(A)
+    lu, piv = sla.lu_factor(V, check_finite=False)
+    gecon = sla.get_lapack_funcs("gecon", (lu,))
+    rcond, info = gecon(lu, np.linalg.norm(V, 1), norm="1")
+    condition = 1.0 / rcond if info == 0 and rcond > 0 else np.inf
+    if not np.isfinite(condition) or condition > max_condition:
+        raise NumericalError(f"state matrix is too close to defective for modal stepping (cond(V)={condition:.3g})")
+    if np.any(lam.real >= 0):
+        raise NumericalError(f"state-space model is not asymptotically stable (max Re(lambda) = "
+                             f"{lam.real.max():.6g} 1/s): cannot step it")
+    bm = sla.lu_solve((lu, piv), np.asarray(B, dtype=complex), check_finite=False)
+    return ModalForm(lam, bm, np.asarray(C) @ V, float(condition))
 
 
 @dataclass
@@ -94,22 +131,17 @@ class ZohStepper:
     :meth:`get_state` / :meth:`set_state` (plain lists of floats, JSON-compatible)."""
 
     @single_blas_thread
-    def __init__(self, ss: StateSpace, *, max_condition: float = 1e10):
-        lam, V = np.linalg.eig(ss.A)
-        cond = np.linalg.cond(V)
-        if not np.isfinite(cond) or cond > max_condition:
-            raise NumericalError(f"state matrix is too close to defective for modal stepping (cond(V)={cond:.3g})")
-        if np.any(lam.real >= 0):
-            raise NumericalError("state-space model is not asymptotically stable: cannot step it")
+    def __init__(self, ss: StateSpace, *, max_condition: float = MAX_MODAL_CONDITION):
+        modal = modal_form(ss.A, ss.B, ss.C, max_condition=max_condition)
         self.ss = ss
-        self.eigenvalues = lam
-        self._Bm = np.linalg.solve(V, ss.B)
-        self._Cm = ss.C @ V
+        self.eigenvalues = modal.eigenvalues
+        self._Bm = modal.bm
+        self._Cm = modal.cm
         self._D = ss.D
         self._has_feedthrough = bool(np.any(ss.D != 0))
         self._h = None
         self._gamma_vec = None
-        self.z = np.zeros(lam.size, dtype=complex)
+        self.z = np.zeros(self.eigenvalues.size, dtype=complex)
 
     @property
     def n_states(self) -> int:

@@ -38,6 +38,7 @@ from scipy.linalg import blas as _scipy_blas
 
 from ..linalg import sparse_lu
 from ..parameters import ParameterError
+from ..statespace import modal_form
 from .contact import linearised_stiffness, static_compression
 from .vehicle import Vehicle, VehicleModel
 
@@ -90,21 +91,15 @@ class ModalDecomposition(NamedTuple):
     n_states: int
 
 
-def modal_decomposition(ss, *, max_condition: float = 1e10) -> ModalDecomposition:
+def modal_decomposition(ss) -> ModalDecomposition:
     """The :class:`ModalDecomposition` of a track state space (x = (q, q'), one
-    displacement and one velocity output per input); ArithmeticError if A is too close
-    to defective or not asymptotically stable."""
-    lam, V = np.linalg.eig(ss.A)
-    cond = np.linalg.cond(V)
-    if not np.isfinite(cond) or cond > max_condition:
-        raise ArithmeticError(f"state matrix too close to defective for modal stepping (cond(V)={cond:.3g})")
-    if np.any(lam.real >= 0):
-        raise ArithmeticError("track state-space model is not asymptotically stable")
+    displacement and one velocity output per input); NumericalError (an ArithmeticError)
+    if A is too close to defective or not asymptotically stable."""
     p = ss.C.shape[0] // 2
     if p != ss.B.shape[1]:
         raise ValueError(f"expected one displacement output per input, got {p} for {ss.B.shape[1]}")
-    cm = ss.C @ V
-    bm = np.linalg.solve(V, ss.B)
+    modal = modal_form(ss.A, ss.B, ss.C)
+    lam, bm, cm = modal.eigenvalues, modal.bm, modal.cm
     # A is real: its complex eigenvalues come in conjugate pairs (LAPACK returns them
     # exactly conjugate, with conjugate eigenvectors), and for real inputs the two modal
     # coordinates of a pair stay conjugate.  Keep one of each pair, doubled in the
