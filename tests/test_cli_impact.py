@@ -134,7 +134,8 @@ def test_wheelset_columns_per_side(tmp_path):
     symmetric, so the left and right histories agree)."""
     out = tmp_path / "run"
     assert main(["impact", "fe3d_rigid_sleeper", "--speed", "20", "--irregularity", "rounded_flat",
-                 "--irr", "length=0.06", "depth=2e-4", "--load-position", "midspan", "--duration", "0.015",
+                 "--irr", "length=0.06", "depth=2e-4", "--option", "n_sleepers=21", "elements_per_span=4",
+                 "--load-position", "midspan", "--duration", "0.015",
                  "--out", str(out)]) == 0
     header, data = read_csv(out / "impact.csv")
     cols = header.split(",")

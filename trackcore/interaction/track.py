@@ -30,7 +30,7 @@ DEFAULT_F_MAX = 5000.0
 DEFAULT_TOLERANCE = 0.01
 #: Arnoldi steps per expansion point, tried in turn until the reduction's error estimate
 #: meets the tolerance (20 suffices for narrow bands; Models 2-4 at 5 kHz need 46).
-ARNOLDI_STEPS = (20, 46)
+ARNOLDI_STEPS = (20, 46, 80)
 _CACHE: dict = {}
 
 
