@@ -1,8 +1,7 @@
 """Benchmark: time for the point receptance on 400 log-spaced frequencies (10 Hz - 2 kHz)
 of every registered model, beside the paper's Table 5.
 
-    OMP_NUM_THREADS=1 python benchmarks/frf_benchmark.py [--repeat 3] [--max-dofs N]
-                                                         [--skip MODEL ...] [--only MODEL ...]
+    python benchmarks/frf_benchmark.py [--repeat 3] [--max-dofs N] [--skip MODEL ...] [--only MODEL ...]
 
 Models are discovered from :mod:`trackcore.registry` (registry defaults, e.g. fe2d with
 67 sleepers and n = 8), so models added later appear by themselves.  For each model:
@@ -11,7 +10,10 @@ the best of ``--repeat`` runs of the frequency response alone (on a freshly buil
 system) and of the whole
 ``registry.receptance`` call (build + response).  The paper's column is matched by the
 "Model N" in the registry title.  ``--max-dofs`` skips system models larger than N
-dofs (they are built once to count, which is cheap next to 400 solves).
+dofs (they are built once to count, which is cheap next to 400 solves).  "SuperLU s"
+is the same frequency response with the band solver switched off (every model through
+SuperLU), measured in the same run beside it, and "band" the half bandwidths after the
+reverse Cuthill-McKee ordering.
 """
 from __future__ import annotations
 
@@ -22,7 +24,9 @@ import time
 
 import numpy as np
 
+import trackcore.system as track_system
 from trackcore import registry
+from trackcore.linalg import BandSolver
 from trackcore.parameters import TrackParameters
 from trackcore.system import log_frequencies
 
@@ -39,6 +43,16 @@ def best_of(repeat: int, fn, setup=lambda: None) -> float:
         fn(x)
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def _superlu_time(repeat: int, f, build) -> float:
+    """The frequency response's best time with the band solver off (SuperLU for every model)."""
+    limit = track_system.BAND_SOLVER_MAX_HALF_BANDWIDTH
+    track_system.BAND_SOLVER_MAX_HALF_BANDWIDTH = -1
+    try:
+        return best_of(repeat, lambda s: s.receptance(f), setup=build)
+    finally:
+        track_system.BAND_SOLVER_MAX_HALF_BANDWIDTH = limit
 
 
 def paper_model(title: str) -> int | None:
@@ -60,7 +74,7 @@ def main(argv=None) -> int:
     names = [n for n in (args.only or registry.model_names()) if n not in args.skip]
     print(f"FRF benchmark: {args.points} log-spaced frequencies 10-2000 Hz, best of {args.repeat}; "
           f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
-    head = (f"{'model':<24}{'dof':>8}{'build s':>10}{'FRF s':>10}{'total s':>10}   "
+    head = (f"{'model':<24}{'dof':>8}{'band':>7}{'build s':>10}{'FRF s':>10}{'SuperLU s':>11}{'total s':>10}   "
             f"{'paper':<8}{'paper dof':>10}{'paper s':>9}")
     print(head)
     print("-" * len(head))
@@ -74,16 +88,23 @@ def main(argv=None) -> int:
             system = registry.build_system(name, params)
             dof = system.n_dofs
             if args.max_dofs is not None and dof > args.max_dofs:
-                print(f"{name:<24}{dof:>8}{'skipped (--max-dofs)':>30}   {paper_cols}")
+                print(f"{name:<24}{dof:>8}{'skipped (--max-dofs)':>48}   {paper_cols}")
                 continue
             build = lambda: registry.build_system(name, params)  # noqa: E731
             t_build = best_of(args.repeat, lambda _: build())
             t_frf = best_of(args.repeat, lambda s: s.receptance(f), setup=build)   # fresh system each run
-            dof_s, build_s, frf_s = f"{dof:>8}", f"{t_build:>10.4f}", f"{t_frf:>10.4f}"
+            t_superlu = _superlu_time(args.repeat, f, build)
+            order = system._bandwidth_order()
+            pattern = (abs(system.mass) + abs(system.stiffness) + abs(system.damping)).tocoo()
+            inverse = np.empty_like(order)
+            inverse[order] = np.arange(order.size)
+            band = BandSolver(inverse[pattern.row], inverse[pattern.col], dof)
+            dof_s, band_s = f"{dof:>8}", f"{band.lower:>3}/{band.upper:<3}"
+            build_s, frf_s, superlu_s = f"{t_build:>10.4f}", f"{t_frf:>10.4f}", f"{t_superlu:>11.4f}"
         else:
-            dof_s, build_s, frf_s = f"{'-':>8}", f"{'-':>10}", f"{'-':>10}"
+            dof_s, band_s, build_s, frf_s, superlu_s = f"{'-':>8}", f"{'-':>7}", f"{'-':>10}", f"{'-':>10}", f"{'-':>11}"
         t_total = best_of(args.repeat, lambda _: registry.receptance(name, params, f))
-        print(f"{name:<24}{dof_s}{build_s}{frf_s}{t_total:>10.4f}   {paper_cols}")
+        print(f"{name:<24}{dof_s}{band_s}{build_s}{frf_s}{superlu_s}{t_total:>10.4f}   {paper_cols}")
     print("dof: size of the model's second-order system (fe2d: 2 per rail node + 1 per sleeper); "
           "the paper does not say how it counts its degrees of freedom. Times vary with machine load.")
     return 0

@@ -1,4 +1,4 @@
-"""The one sparse LU helper of trackcore.
+"""The one sparse LU helper of trackcore, and a band solver for narrow-band matrices.
 
 ``sparse_lu(matrix)`` factorises a (complex) symmetric sparse matrix with SuperLU and
 returns ``solve(rhs)``.  Every factorisation in the package goes through it: frequency
@@ -9,6 +9,10 @@ and 2D track meshes) or ``"NATURAL"`` for matrices whose dofs are already number
 the track (banded: Model 5's 3D mesh, or a reverse Cuthill-McKee permutation), where
 minimum degree fills in badly (measured on Model 5, 34,516 dofs: 0.7 s natural, 3.3 s
 COLAMD, 27 s minimum degree).
+
+``BandSolver(rows, cols, n)`` solves matrices of one sparsity pattern with a narrow
+band (LAPACK gbsv, partial pivoting): for the 2D track's band of 13 (Model 2) it is
+several times faster per frequency than SuperLU (``docs/table5.md``).
 """
 from __future__ import annotations
 
@@ -16,13 +20,14 @@ import functools
 from typing import Callable
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from threadpoolctl import ThreadpoolController
 
 from .parameters import NumericalError, ResourceError
 
-__all__ = ["sparse_lu", "ORDERINGS", "single_blas_thread", "BLAS_THREADS"]
+__all__ = ["sparse_lu", "ORDERINGS", "single_blas_thread", "BLAS_THREADS", "BandSolver"]
 
 #: BLAS threads trackcore's factorisations and dense eigen-solves run with.  One: the
 #: matrices are banded or small, so a second thread gains little on an idle machine, and
@@ -95,3 +100,38 @@ def sparse_lu(matrix: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A",
         return lu.solve(rhs)
 
     return solve
+
+
+class BandSolver:
+    """Solves of n x n matrices with the sparsity pattern (``rows``, ``cols``) by LAPACK's
+    band LU with partial pivoting (gbsv), the entries given in the pattern's order.
+    ``lower`` and ``upper`` are the pattern's half bandwidths."""
+
+    def __init__(self, rows, cols, n: int):
+        rows = np.asarray(rows, dtype=np.int64)
+        cols = np.asarray(cols, dtype=np.int64)
+        self.n = int(n)
+        self.lower = int(max(0, np.max(rows - cols, initial=0)))
+        self.upper = int(max(0, np.max(cols - rows, initial=0)))
+        # gbsv's storage: row lower + upper + i - j of column j (Fortran order), with
+        # ``lower`` extra rows on top for the fill-in of the pivoting
+        self._ldab = 2 * self.lower + self.upper + 1
+        self._flat = cols * self._ldab + (self.lower + self.upper + rows - cols)
+
+    def solve(self, values, rhs) -> np.ndarray:
+        """x with A x = rhs, A the pattern's matrix with entries ``values``; rhs (n,) or (n, k)."""
+        values = np.asarray(values)
+        rhs = np.asarray(rhs)
+        dtype = np.result_type(values, rhs, np.float64)
+        ab = np.zeros((self._ldab, self.n), dtype=dtype, order="F")
+        ab.ravel(order="K")[self._flat] = values
+        gbsv = sla.get_lapack_funcs("gbsv", (ab,))
+        b = np.array(rhs.reshape(self.n, -1), dtype=dtype, order="F")   # a copy: gbsv overwrites it
+        _, _, x, info = gbsv(self.lower, self.upper, ab, b, overwrite_ab=True, overwrite_b=True)
+        if info > 0:
+            raise NumericalError(f"band LU of the {self.n}-dof dynamic stiffness failed: the matrix is singular "
+                                 f"(zero pivot at row {info}) -- a frequency or a parameter far outside the "
+                                 f"model's range")
+        if info < 0:
+            raise ValueError(f"gbsv: argument {-info} is invalid")
+        return x.reshape(rhs.shape)

@@ -16,9 +16,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from .linalg import single_blas_thread, sparse_lu
+from .linalg import BandSolver, single_blas_thread, sparse_lu
 
-__all__ = ["SecondOrderSystem", "log_frequencies"]
+__all__ = ["SecondOrderSystem", "log_frequencies", "BAND_SOLVER_MAX_HALF_BANDWIDTH"]
+
+#: Frequency responses of matrices whose reverse Cuthill-McKee half bandwidth is at most
+#: this use the LAPACK band solver, wider ones SuperLU (crossover measured in
+#: ``docs/table5.md``).
+BAND_SOLVER_MAX_HALF_BANDWIDTH = 12
 
 
 def log_frequencies(f_min: float = 10.0, f_max: float = 2000.0, points: int = 400) -> np.ndarray:
@@ -134,13 +139,20 @@ class SecondOrderSystem:
         at = pattern.tocoo()                      # entries in the pattern's (column-major) data order
         k, m, c = (np.asarray(a.tocsr()[at.row, at.col]).ravel() for a in (K, M, C))
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
+        rhs = B.astype(complex)
+        band = BandSolver(at.row, at.col, self.n_dofs)
+        narrow = max(band.lower, band.upper) <= BAND_SOLVER_MAX_HALF_BANDWIDTH
         for i, fi in enumerate(f):
             w = 2 * np.pi * fi
-            z = sp.csc_matrix((k - w**2 * m + 1j * w * c, pattern.indices, pattern.indptr), shape=pattern.shape)
-            # threshold pivoting (diagonal kept unless 10x smaller than the column's largest
-            # entry): stable, and the RCM band is kept; measured 25-30 % faster than 1.0
-            solve = sparse_lu(z, ordering="NATURAL", pivot_threshold=0.1)
-            out[i] = L @ solve(B.astype(complex))
+            values = k - w**2 * m + 1j * w * c
+            if narrow:
+                x = band.solve(values, rhs)
+            else:
+                z = sp.csc_matrix((values, pattern.indices, pattern.indptr), shape=pattern.shape)
+                # threshold pivoting (diagonal kept unless 10x smaller than the column's largest
+                # entry): stable, and the RCM band is kept; measured 25-30 % faster than 1.0
+                x = sparse_lu(z, ordering="NATURAL", pivot_threshold=0.1)(rhs)
+            out[i] = L @ x
         return out
 
     @single_blas_thread

@@ -1,0 +1,48 @@
+"""trackcore.linalg's band solver against a dense LAPACK solve (numpy.linalg.solve) of
+the same matrix, its refusal of a singular matrix, and that it leaves its inputs alone."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackcore.linalg import BandSolver
+from trackcore.parameters import NumericalError
+
+
+def banded_matrix(n, lower, upper, seed=0, dtype=complex):
+    rng = np.random.default_rng(seed)
+    a = np.zeros((n, n), dtype=dtype)
+    for k in range(-lower, upper + 1):
+        d = rng.standard_normal(n - abs(k))
+        if dtype is complex:
+            d = d + 1j * rng.standard_normal(n - abs(k))
+        a += np.diag(d, k)
+    return a
+
+
+@pytest.mark.parametrize("lower, upper, dtype", [(3, 3, complex), (1, 4, complex), (2, 0, float), (0, 0, float)])
+def test_band_solve_equals_dense_solve(lower, upper, dtype):
+    n = 40
+    a = banded_matrix(n, lower, upper, dtype=dtype)
+    rows, cols = np.nonzero(a)
+    solver = BandSolver(rows, cols, n)
+    assert (solver.lower, solver.upper) == (lower, upper)
+    rhs = np.random.default_rng(1).standard_normal((n, 2))
+    kept = rhs.copy()
+    values = a[rows, cols]
+    x = solver.solve(values, rhs)
+    np.testing.assert_allclose(x, np.linalg.solve(a, rhs), rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal(rhs, kept)                 # gbsv overwrites its copy only
+    x1 = solver.solve(values, rhs[:, 0])                      # a vector right-hand side keeps its shape
+    assert x1.shape == (n,)
+    np.testing.assert_allclose(x1, x[:, 0], rtol=1e-12)
+
+
+def test_singular_band_matrix_is_refused():
+    a = banded_matrix(10, 1, 1, dtype=float)
+    a[4, :] = 0.0                                              # a zero row: singular
+    a[:, 4] = 0.0
+    a[4, 4] = 0.0
+    rows, cols = np.nonzero(banded_matrix(10, 1, 1, dtype=float))
+    with pytest.raises(NumericalError, match="singular"):
+        BandSolver(rows, cols, 10).solve(a[rows, cols], np.ones(10))
