@@ -118,10 +118,12 @@ class SecondOrderSystem:
     @single_blas_thread
     def receptance(self, frequencies_hz) -> np.ndarray:
         """Receptance matrix H [m/N], shape (n_freq, n_outputs, n_inputs), at
-        ``frequencies_hz`` [Hz] (>= 0), by one sparse LU per frequency.
+        ``frequencies_hz`` [Hz] (>= 0), by one LU per frequency.
 
         The dofs are put in reverse Cuthill-McKee order first (unless ``banded``), so
-        each factorisation of the banded track matrix is cheap and fills in little."""
+        each factorisation of the banded track matrix is cheap and fills in little; a
+        half bandwidth up to :data:`BAND_SOLVER_MAX_HALF_BANDWIDTH` is solved by LAPACK's
+        band LU, a wider one by SuperLU."""
         f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
         if np.any(~np.isfinite(f)) or np.any(f < 0):
             raise ValueError("frequencies must be finite and >= 0 Hz")
