@@ -36,8 +36,10 @@ def _child(queue, func, args, kwargs):
 #: down is run again before the test fails.  pythonfmu 0.7.0's teardown aborts ("corrupted
 #: double-linked list", SIGABRT) in a few % of processes that had FMU instances, after
 #: every result was delivered, also in runs without any misuse (README, FMUs, "Limits of
-#: pythonfmu"); a second abort in a row (a fraction of a per mille by chance) fails.
-CRASH_AT_EXIT_RETRIES = 1
+#: pythonfmu").  Measured in two full test runs on the loaded machine: 2 and 5 such aborts
+#: (of ~150 children each), once twice in a row for the same child, and none in 150
+#: children run in loops; a child that aborts in all four runs fails the test.
+CRASH_AT_EXIT_RETRIES = 3
 
 
 def run_in_child(func, *args, timeout: float = 120.0, tolerate_crash_at_exit: bool = False,
