@@ -15,7 +15,7 @@ for folder in (HERE, HERE.parent / "fmu"):
     if str(folder) not in sys.path:
         sys.path.insert(0, str(folder))
 
-from export_helpers import pythonfmu_variables, synthetic_state_space, units  # noqa: E402
+from export_helpers import model_variables, synthetic_state_space, units  # noqa: E402
 
 IDENTIFIERS = {"two_dof": "TwoDofTrack", "fe2d": "FE2DTrack", "synthetic": "SyntheticTrack"}
 
@@ -52,7 +52,7 @@ def exported_models() -> dict[str, ExportedModel]:
     for model in ("two_dof", "fe2d"):
         params, options = TrackParameters(), registry.parse_options(model)
         ss = reduced_state_space(model, params, options)
-        variables = pythonfmu_variables(model)
+        variables = model_variables(model)
         out[model] = ExportedModel(model, ss, variables,
                                    provenance(model, params, options, ss, f_max=2000.0, tolerance=0.01),
                                    parameter_values(variables, params, options, f_max=2000.0, tolerance=0.01))

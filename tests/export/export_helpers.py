@@ -1,46 +1,19 @@
-"""Helpers of the native-FMU tests: the FMU variable records of a model, read from the
-pythonfmu slave class of its FMU script (``fmus/*.py``) until ``trackcore.fmi.variables``
-provides them, exported FMUs, and fmpy-driven runs."""
+"""Helpers of the native-FMU tests: the FMU variable declarations of a model (the ones
+its pythonfmu FMU uses), a synthetic two-input model, and the stepper reference."""
 from __future__ import annotations
 
-import importlib
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: registry model -> (FMU script module, slave class) of the pythonfmu FMUs
-SCRIPTS = {"two_dof": ("two_dof_track", "TwoDofTrack"), "fe2d": ("fe2d_track", "FE2DTrack")}
 
+def model_variables(model: str) -> list:
+    """The variables of ``model``'s FMUs (:func:`trackcore.fmi.variables.model_variables`,
+    the declarations the pythonfmu slave registers), in value-reference order."""
+    from trackcore.fmi.variables import model_variables as declared
 
-def pythonfmu_variables(model: str) -> list:
-    """The variables of the pythonfmu FMU of ``model`` as export records (name, type,
-    causality, variability, initial, start, description, unit, min, max), in
-    registration (= value reference) order, taken from an instance of its slave class:
-    the same declarations pythonfmu writes into that FMU's model description."""
-    from trackcore.export import Variable
-
-    try:  # the shared declarations, once the FMI package provides them
-        from trackcore.fmi.variables import model_variables
-    except ImportError:
-        model_variables = None
-    if model_variables is not None:
-        return list(model_variables(model))
-    scripts = str(ROOT / "fmus")
-    if scripts not in sys.path:
-        sys.path.insert(0, scripts)
-    module, cls = SCRIPTS[model]
-    slave = getattr(importlib.import_module(module), cls)(instance_name="variables")
-    out = []
-    for v in slave.vars.values():
-        kind = {"UnitReal": "Real", "Real": "Real", "BoundedInteger": "Integer", "Integer": "Integer",
-                "Boolean": "Boolean", "String": "String"}[type(v).__name__]
-        start = v.getter() if v.causality.name in ("input", "parameter") else None
-        out.append(Variable(name=v.name, type=kind, causality=v.causality.name, variability=v.variability.name,
-                            initial=None if v.initial is None else v.initial.name, start=start,
-                            description=v.description or "", unit=getattr(v, "unit", None),
-                            min=getattr(v, "min", None), max=getattr(v, "max", None)))
-    return out
+    return list(declared(model))
 
 
 def fmutool_executable() -> str | None:
@@ -53,10 +26,8 @@ def fmutool_executable() -> str | None:
 
 def units():
     """Unit definitions (unit -> SI base-unit exponents) of the FMU variables."""
-    try:
-        from trackcore.fmi.variables import UNITS
-    except ImportError:
-        from trackcore.fmi import UNITS
+    from trackcore.fmi.variables import UNITS
+
     return UNITS
 
 
@@ -68,7 +39,7 @@ def synthetic_state_space():
     Boolean parameter besides a Real one."""
     import numpy as np
 
-    from trackcore.export import Variable
+    from trackcore.fmi.variables import Variable
     from trackcore.statespace import state_space_from_second_order
 
     M = np.diag([30.0, 150.0, 5.0])
@@ -78,8 +49,10 @@ def synthetic_state_space():
     L = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     ss = state_space_from_second_order(M, C, K, Bf, L, input_names=("wheel_force_left", "wheel_force_right"),
                                        output_names=("rail_displacement_left", "rail_displacement_right"))
-    real = lambda name, causality, unit, **kw: Variable(name=name, type="Real", causality=causality, unit=unit,  # noqa: E731
-                                                        variability="continuous", **kw)
+    def real(name, causality, unit, *, start=None, initial=None, description=""):
+        return Variable(name=name, type="Real", causality=causality, variability="continuous", initial=initial,
+                        start=start, description=description, unit=unit)
+
     variables = [
         real("wheel_force_left", "input", "N", start=0.0, description="left wheel force [N]"),
         real("wheel_force_right", "input", "N", start=0.0, description="right wheel force [N]"),
@@ -88,15 +61,15 @@ def synthetic_state_space():
         real("rail_velocity_left", "output", "m/s", initial="calculated"),
         real("rail_velocity_right", "output", "m/s", initial="calculated"),
         Variable(name="railpad_stiffness", type="Real", causality="parameter", variability="fixed", initial="exact",
-                 start=6e8, unit="N/m", min=0.0),
+                 start=6e8, description="", unit="N/m", min=0.0),
         Variable(name="n_sleepers", type="Integer", causality="parameter", variability="fixed", initial="exact",
-                 start=3, min=1),
+                 start=3, description="", min=1),
         Variable(name="ends", type="String", causality="parameter", variability="fixed", initial="exact",
-                 start="free"),
+                 start="free", description=""),
         Variable(name="symmetric", type="Boolean", causality="parameter", variability="fixed", initial="exact",
-                 start=True),
+                 start=True, description=""),
         Variable(name="n_states", type="Integer", causality="calculatedParameter", variability="fixed",
-                 initial="calculated", min=0),
+                 initial="calculated", start=None, description="", min=0),
     ]
     return ss, variables
 
@@ -108,17 +81,16 @@ def zoh_reference(ss, forces, steps):
     modal input rows of a conjugate pair, from one solve with V, are conjugate only to
     a backward error of that order, and the C stepper keeps one row of each pair.  The
     stepper's eigen-decomposition runs with the BLAS thread setting of the export
-    (trackcore.export.fmu.blas_thread_limit), so that both start from the same modal
+    (trackcore.linalg.single_blas_thread), so that both start from the same modal
     data: another thread count changes V by round-off (well inside the bound, but not
     bit for bit)."""
     import numpy as np
 
-    from trackcore.export.fmu import blas_thread_limit
+    from trackcore.linalg import single_blas_thread
     from trackcore.statespace import ZohStepper
 
-    with blas_thread_limit():
-        stepper = ZohStepper(ss)
-        _, V = np.linalg.eig(ss.A)  # the stepper's own decomposition (same call, same data)
+    stepper = single_blas_thread(ZohStepper)(ss)
+    _, V = single_blas_thread(np.linalg.eig)(ss.A)  # the stepper's own decomposition (same call, same data)
     Cm = np.asarray(ss.C) @ V
     y, sums = [], []
     for f, h in zip(np.asarray(forces, dtype=float).reshape(len(steps), -1), steps):

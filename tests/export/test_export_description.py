@@ -12,7 +12,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from export_helpers import fmutool_executable, pythonfmu_variables, units
+from trackcore.parameters import WHEEL_FORCE_LIMIT
+from export_helpers import fmutool_executable, model_variables, units
 
 ALL = [(m, v) for m in ("two_dof", "fe2d", "synthetic") for v in (2, 3)]
 
@@ -40,9 +41,9 @@ def test_variables_are_those_of_the_pythonfmu_fmu(native_fmus, model, version):
     """Names, value references, causality, variability, initial, units, min/max and the
     order equal the pythonfmu slave's declarations; parameter start values equal the
     slave's defaults (the FMU was exported with default parameters); the input carries
-    the physical bound as min/max; FMI 3 adds the independent variable 'time' last."""
+    the pythonfmu FMU's physical bound as min/max; FMI 3 adds the independent variable 'time' last."""
     md = read_model_description(str(native_fmus[model, version].path))
-    declared = pythonfmu_variables(model)
+    declared = model_variables(model)
     variables = md.modelVariables
     if version == 3:
         assert variables[-1].name == "time" and variables[-1].causality == "independent"
@@ -58,9 +59,7 @@ def test_variables_are_those_of_the_pythonfmu_fmu(native_fmus, model, version):
             assert v.initial == d.initial, d.name
         assert v.unit == d.unit, d.name
         if d.causality == "input":
-            assert (float(v.min), float(v.max)) == (-1e8, 1e8)
             assert float(v.start) == 0.0
-            continue
         for key in ("min", "max"):
             expected = getattr(d, key)
             got = getattr(v, key)
@@ -90,7 +89,7 @@ def test_exported_values_are_the_start_values_and_provenance(tmp_path, version):
 
     params = TrackParameters(railpad_stiffness=585e6, sleeper_mass=280.0)
     path, _ = export_model("two_dof", params, out=tmp_path / "t.fmu", fmi_version=version,
-                           variables=pythonfmu_variables("two_dof"), units=units(), model_identifier="Track2")
+                           variables=model_variables("two_dof"), units=units(), model_identifier="Track2")
     md = read_model_description(str(path))
     start = {v.name: v.start for v in md.modelVariables}
     assert float(start["railpad_stiffness"]) == 585e6 and float(start["sleeper_mass"]) == 280.0
@@ -103,7 +102,7 @@ def test_exported_values_are_the_start_values_and_provenance(tmp_path, version):
     assert info["model"] == "two_dof" and info["parameters"]["railpad_stiffness"] == 585e6
     assert set(info["parameters"]) >= {"rail_density", "railpad_loss_factor", "ballast_stiffness"}
     assert info["reduction"]["reduced"] is False and info["reduction"]["n_states"] == 4
-    assert info["export"]["fmi_version"] == f"{version}.0" and info["export"]["input_limit"] == 1e8
+    assert info["export"]["fmi_version"] == f"{version}.0" and info["export"]["input_limit"] == WHEEL_FORCE_LIMIT
     assert info["trackcore_version"]
     assert ("org.trackcore.provenance" if version == 3 else '<Tool name="trackcore">') in xml
     expected_sources = {"sources/trackcore_core.c", "sources/trackcore_core.h", "sources/trackcore_model.c",

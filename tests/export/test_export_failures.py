@@ -23,7 +23,7 @@ def _path(native_fmus, version, model="two_dof"):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 1.5e8, -2e8])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 1.5e7, -2e8])
 def test_refused_input_discards_the_step_and_keeps_the_state(native_fmus, version, bad):
     r = run_in_child(children.bad_input, _path(native_fmus, version), bad)
     assert r["status"] == DISCARD
@@ -32,7 +32,7 @@ def test_refused_input_discards_the_step_and_keeps_the_state(native_fmus, versio
     text = [m for s, m in r["messages"] if s == DISCARD]
     assert len(text) == 1 and "wheel_force" in text[0] and "state unchanged" in text[0]
     if math.isfinite(bad):
-        assert "exceeds the physical bound" in text[0] and "1e+08 N" in text[0]
+        assert "exceeds the physical bound" in text[0] and "1e+07 N" in text[0]
     else:
         assert "not finite" in text[0]
 

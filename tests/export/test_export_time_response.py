@@ -48,14 +48,13 @@ def test_modal_state_equals_zoh_stepper_state(native_fmus, version):
     eigenvalue (the two recursions do the same floating-point operations on the same
     modal data -- the stepper's eigen-decomposition run with the export's BLAS thread
     setting; the bound allows a few ulps for the libm functions)."""
-    from trackcore.export.fmu import blas_thread_limit
+    from trackcore.linalg import single_blas_thread
     from trackcore.statespace import ZohStepper
 
     fmu = native_fmus["fe2d", version]
     ss = fmu.source.state_space
     forces, steps = _history(1, 300)
-    with blas_thread_limit():
-        stepper = ZohStepper(ss)
+    stepper = single_blas_thread(ZohStepper)(ss)
     for f, h in zip(forces, steps):
         stepper.step(f, float(h))
     with NativeSession(str(fmu.path)) as s:

@@ -10,12 +10,12 @@ co-simulation FMUs that need no Python in the host.
 The C sources are in ``trackcore/export/c`` (core, FMI 2 and FMI 3 wrappers); the FMI
 headers in ``trackcore/export/c/fmi`` are a vendored copy of the standard's headers
 (2-clause BSD licence, ``LICENSE.txt`` there), so an export needs no FMI package.
+The variables are the pythonfmu FMUs' (:mod:`trackcore.fmi.variables`).
 """
 from .build import BuildError, CompilerNotFoundError, find_c_compiler, resolve_platforms, zig_command
-from .description import Variable
-from .fmu import DEFAULT_EXPERIMENT, DEFAULT_INPUT_LIMIT, ExportError, export_fmu
+from .fmu import DEFAULT_EXPERIMENT, DEFAULT_INPUT_LIMIT, ExportError, check_target, export_fmu
 from .model import export_model, reduced_state_space
 
-__all__ = ["export_fmu", "export_model", "reduced_state_space", "Variable", "ExportError", "CompilerNotFoundError",
+__all__ = ["export_fmu", "export_model", "reduced_state_space", "check_target", "ExportError", "CompilerNotFoundError",
            "BuildError", "find_c_compiler", "zig_command", "resolve_platforms", "DEFAULT_EXPERIMENT",
            "DEFAULT_INPUT_LIMIT"]

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["Target", "CompilerNotFoundError", "BuildError", "FMI2_PLATFORMS", "FMI3_PLATFORMS",
-           "resolve_platforms", "find_c_compiler", "zig_command", "native_platform", "compile_shared_library",
+           "resolve_platforms", "find_c_compiler", "compiler_for", "zig_command", "native_platform", "compile_shared_library",
            "compiler_version"]
 
 
@@ -144,6 +144,12 @@ def _command_for(target: Target, compiler: str) -> tuple[list[str], list[str]]:
     if target.system != "Windows":
         flags += ["-fPIC", "-lm"]
     return zig, flags
+
+
+def compiler_for(target: Target, compiler: str = "auto") -> list[str]:
+    """The compiler command that would build ``target`` (see :func:`compile_shared_library`);
+    raises CompilerNotFoundError naming what is missing, ValueError for a bad ``compiler``."""
+    return _command_for(target, compiler)[0]
 
 
 def compiler_version(command: list[str]) -> str:

@@ -1,22 +1,21 @@
 """Model descriptions (FMI 2.0 and FMI 3.0) and the FMI 3 build description of the
 native FMUs.
 
-Variables come in as records with the attributes ``name``, ``type`` ('Real',
-'Integer', 'Boolean', 'String'), ``causality`` ('input', 'output', 'parameter',
-'calculatedParameter'), ``variability`` ('continuous', 'fixed'), ``initial`` ('exact',
-'calculated' or None), ``start``, ``description``, ``unit``, ``min``, ``max`` (objects
-or mappings with those keys; missing ones count as None).  The value reference of a
+Variables are :class:`trackcore.fmi.variables.Variable` records (the declarations the
+pythonfmu FMUs use), or mappings with the same keys (missing ones count as None).  The value reference of a
 variable is its index in the list.  FMI 3 needs an independent variable: ``time`` is
 appended after the list (value reference = len(list)).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["Variable", "as_variables", "model_description", "build_description", "LOG_CATEGORIES",
+from ..fmi.variables import Variable
+
+__all__ = ["as_variables", "model_description", "build_description", "LOG_CATEGORIES",
            "format_start"]
 
 #: The log categories of the native FMUs (trackcore_core.c uses the same names).
@@ -31,22 +30,6 @@ _TYPES = ("Real", "Integer", "Boolean", "String")
 _CAUSALITIES = ("input", "output", "parameter", "calculatedParameter")
 
 
-@dataclass(frozen=True)
-class Variable:
-    """One FMU variable (see the module docstring for the fields)."""
-
-    name: str
-    type: str
-    causality: str
-    variability: str
-    initial: str | None = None
-    start: Any = None
-    description: str = ""
-    unit: str | None = None
-    min: float | None = None
-    max: float | None = None
-
-
 def _field(record, key):
     if isinstance(record, Mapping):
         return record.get(key)
@@ -59,7 +42,8 @@ def as_variables(records: Sequence) -> list[Variable]:
     out: list[Variable] = []
     seen = set()
     for k, r in enumerate(records):
-        v = Variable(**{f: _field(r, f) for f in Variable.__dataclass_fields__})
+        v = r if isinstance(r, Variable) else Variable(**{f.name: _field(r, f.name)
+                                                            for f in dataclasses.fields(Variable)})
         if not isinstance(v.name, str) or not v.name:
             raise ValueError(f"variable {k} has no name")
         if v.name in seen:

@@ -24,7 +24,6 @@ import shutil
 import tempfile
 import uuid
 import zipfile
-from contextlib import nullcontext
 from dataclasses import replace
 from importlib import resources as importlib_resources
 from pathlib import Path
@@ -32,18 +31,23 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .._version import __version__
+from ..fmi.variables import UNITS, Variable
+from ..linalg import single_blas_thread
+from ..parameters import WHEEL_FORCE_LIMIT
 from . import build as _build
 from .codegen import model_source
-from .description import Variable, as_variables, build_description, model_description
+from .description import as_variables, build_description, model_description
 from .modal import RealModalForm, real_modal_form
 
-__all__ = ["export_fmu", "ExportError", "blas_thread_limit", "DEFAULT_EXPERIMENT", "DEFAULT_INPUT_LIMIT", "C_SOURCES", "c_source_dir",
+__all__ = ["export_fmu", "check_target", "ExportError", "DEFAULT_EXPERIMENT", "DEFAULT_INPUT_LIMIT", "C_SOURCES", "c_source_dir",
            "trackcore_version"]
 
 #: Default experiment of the trackcore FMUs (5e-5 s: see trackcore.statespace on the hold).
 DEFAULT_EXPERIMENT = {"start_time": 0.0, "stop_time": 1.0, "step_size": 5e-5}
-#: Default physical bound of the inputs: |wheel force| <= 1e8 N (a wheel load is ~1e5 N).
-DEFAULT_INPUT_LIMIT = 1e8
+#: Default physical bound of the inputs [N]: the pythonfmu FMUs' bound on a wheel force
+#: (a wheel load is ~1e5 N).
+DEFAULT_INPUT_LIMIT = WHEEL_FORCE_LIMIT
 #: C sources of every native FMU (plus trackcore_fmi2.c or trackcore_fmi3.c).
 C_SOURCES = ("trackcore_core.h", "trackcore_core.c")
 _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
@@ -76,34 +80,8 @@ def c_source_dir() -> Path:
 
 
 def trackcore_version() -> str:
-    """The installed trackcore distribution's version ('unknown' if not installed)."""
-    try:
-        from importlib.metadata import version
-
-        return version("trackcore")
-    except Exception:  # not installed as a distribution
-        return "unknown"
-
-
-def _default_units() -> Mapping[str, Mapping[str, int]]:
-    """UNITS of the FMU variable declarations (SI base-unit exponents per unit name)."""
-    try:
-        from ..fmi.variables import UNITS
-    except ImportError:  # before the FMI package split: trackcore/fmi.py
-        from ..fmi import UNITS
-    return UNITS
-
-
-def blas_thread_limit():
-    """Context manager: one BLAS thread inside (threadpoolctl, if installed; else no
-    change).  On a busy 2-core machine OpenBLAS's one thread per core made the FE2D
-    reduction ~15x slower (measured: 14-25 s against 0.7-0.9 s) and small dense
-    eigenproblems many times slower."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    """The trackcore version (:data:`trackcore._version.__version__`)."""
+    return __version__
 
 
 def _summary(provenance: Mapping[str, Any], n_states: int, version: str) -> str:
@@ -218,6 +196,34 @@ def _digest(*parts) -> bytes:
     return h.digest()
 
 
+def check_target(out, *, fmi_version: int = 2, platforms=("linux64",), model_identifier: str = "trackcore",
+                 input_limit: float = DEFAULT_INPUT_LIMIT, compiler: str = "auto"):
+    """Check what an export writes before any work: FMI version, C identifier, the
+    output path (ends in .fmu, folder exists, writable), the input bound [N], the
+    platforms and that a compiler for each is at hand.  Returns (out as Path, targets).
+    Raises ExportError or CompilerNotFoundError naming the culprit."""
+    if fmi_version not in (2, 3):
+        raise ExportError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    if not isinstance(model_identifier, str) or not _IDENTIFIER.match(model_identifier):
+        raise ExportError(f"model_identifier {model_identifier!r} must be a C identifier")
+    out = Path(out)
+    if out.suffix.lower() != ".fmu":
+        raise ExportError(f"output {str(out)!r} must end in .fmu")
+    if not out.parent.is_dir():
+        raise ExportError(f"cannot write {str(out)!r}: folder {str(out.parent)!r} does not exist")
+    if not os.access(out.parent, os.W_OK) or (out.exists() and (out.is_dir() or not os.access(out, os.W_OK))):
+        raise ExportError(f"cannot write {str(out)!r}: not writable")
+    if not (isinstance(input_limit, (int, float)) and math.isfinite(input_limit) and input_limit > 0):
+        raise ExportError(f"input_limit must be positive and finite, got {input_limit!r}")
+    try:
+        targets = _build.resolve_platforms(platforms, fmi_version)
+        for target in targets:
+            _build.compiler_for(target, compiler)
+    except ValueError as exc:
+        raise ExportError(str(exc)) from None
+    return out, targets
+
+
 def export_fmu(state_space, variables: Sequence, *, model_identifier: str, description: str,
                provenance: Mapping[str, Any], out, fmi_version: int = 2, platforms=("linux64",),
                default_experiment: Mapping[str, float] | None = None,
@@ -245,41 +251,25 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
     fmi_version: 2 or 3.  platforms: see :func:`trackcore.export.build.resolve_platforms`.
     default_experiment: start_time, stop_time, step_size [s] (default
       :data:`DEFAULT_EXPERIMENT`).  units: unit name -> SI base-unit exponents (default:
-      the FMU variables module's UNITS).  input_limit: a step with |input| > input_limit
+      :data:`trackcore.fmi.variables.UNITS`).  input_limit: a step with |input| > input_limit
       is discarded (fmi2Discard / fmi3Discard); also written as the inputs' min/max.
     compiler: 'auto', 'system' or 'zig' (see :mod:`trackcore.export.build`).
 
     Raises ExportError (bad input), ArithmeticError (model cannot be stepped modally),
     CompilerNotFoundError, BuildError.  The FMU is written to a temporary file beside
     ``out`` and renamed, so ``out`` is never left half-written."""
-    if fmi_version not in (2, 3):
-        raise ExportError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    if not isinstance(model_identifier, str) or not _IDENTIFIER.match(model_identifier):
-        raise ExportError(f"model_identifier {model_identifier!r} must be a C identifier")
-    out = Path(out)
-    if out.suffix.lower() != ".fmu":
-        raise ExportError(f"output {str(out)!r} must end in .fmu")
-    if not out.parent.is_dir():
-        raise ExportError(f"cannot write {str(out)!r}: folder {str(out.parent)!r} does not exist")
-    if not os.access(out.parent, os.W_OK) or (out.exists() and (out.is_dir() or not os.access(out, os.W_OK))):
-        raise ExportError(f"cannot write {str(out)!r}: not writable")
-    if not (isinstance(input_limit, (int, float)) and math.isfinite(input_limit) and input_limit > 0):
-        raise ExportError(f"input_limit must be positive and finite, got {input_limit!r}")
-    try:
-        targets = _build.resolve_platforms(platforms, fmi_version)
-    except ValueError as exc:
-        raise ExportError(str(exc)) from None
+    out, targets = check_target(out, fmi_version=fmi_version, platforms=platforms, model_identifier=model_identifier,
+                                input_limit=input_limit, compiler=compiler)
     experiment = dict(DEFAULT_EXPERIMENT if default_experiment is None else default_experiment)
     if not (experiment.get("step_size") or 0) > 0:
         raise ExportError(f"default_experiment needs a positive step_size, got {experiment!r}")
-    units = _default_units() if units is None else units
+    units = UNITS if units is None else units
     version = version or trackcore_version()
 
     records = as_variables(variables)
     limited = [replace(v, min=-float(input_limit), max=float(input_limit)) if v.causality == "input" else v
                for v in records]
-    with blas_thread_limit():
-        modal = real_modal_form(state_space)
+    modal = single_blas_thread(real_modal_form)(state_space)
     starts, table = _starts_and_table(limited, state_space, modal, dict(parameter_values or {}), fmi_version)
 
     modal_arrays = [modal.pair_lambda.tobytes(), modal.pair_b.tobytes(), modal.pair_c.tobytes(),

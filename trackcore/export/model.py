@@ -13,29 +13,21 @@ from typing import Any, Mapping, Sequence
 
 from .. import registry
 from ..parameters import TrackParameters
-from .fmu import DEFAULT_INPUT_LIMIT, ExportError, blas_thread_limit, export_fmu, trackcore_version
+from ..fmi.variables import model_variables
+from .fmu import DEFAULT_INPUT_LIMIT, ExportError, check_target, export_fmu, trackcore_version
 
 __all__ = ["reduced_state_space", "provenance", "parameter_values", "export_model", "model_variables"]
 
 
 def reduced_state_space(model: str, parameters: TrackParameters | None = None, options: Mapping | None = None, *,
-                        f_max: float = 2000.0, tolerance: float = 0.01):
+                        f_max: float = 2000.0, tolerance: float = 0.01, progress=None):
     """The state space of registry ``model`` with ``parameters`` and ``options`` that the
-    pythonfmu FMU of the model steps: reduced by the model's own strategy (band up to
-    ``f_max`` [Hz], relative receptance ``tolerance``), small models converted exactly.
-    This is the one call of the export that builds and reduces a model; it runs with one
-    BLAS thread (:func:`~trackcore.export.fmu.blas_thread_limit`)."""
-    parameters = parameters or TrackParameters()
-    options = dict(options or {})
-    with blas_thread_limit():
-        if hasattr(registry, "state_space"):  # the registry knows each model's reduction strategy
-            return registry.state_space(model, parameters, f_max=f_max, tolerance=tolerance, **options)
-        try:
-            from ..statespace import state_space_model
-        except ImportError:  # before state_space_model moved to trackcore.statespace
-            from ..reduction import state_space_model
-        system = registry.build_system(model, parameters, **options)
-        return state_space_model(system, f_max=f_max, tolerance=tolerance)
+    pythonfmu FMU of the model steps (:func:`trackcore.registry.state_space`: reduced by
+    the model's own strategy for the band up to ``f_max`` [Hz] to relative receptance
+    ``tolerance``, read from the disk cache where the model's reductions are cached;
+    small models exact).  ``progress(dict)`` receives the reduction's reports."""
+    return registry.state_space(model, parameters or TrackParameters(), f_max=f_max, tolerance=tolerance,
+                                progress=progress, **dict(options or {}))
 
 
 def _plain(value):
@@ -89,25 +81,15 @@ def parameter_values(variables: Sequence, parameters: TrackParameters, options: 
     """Exported value of every parameter variable: TrackParameters fields (the viscous
     damping of a layer left None resolved to the layer's value), model options,
     ``reduction_f_max`` [Hz] and ``reduction_tolerance``."""
-    resolved = parameters.resolved() if hasattr(parameters, "resolved") else None
-    fields = {f.name for f in dataclasses.fields(parameters)}
+    resolved = parameters.resolved()
     values: dict[str, Any] = {}
     for v in variables:
         name = v["name"] if isinstance(v, Mapping) else v.name
         causality = v["causality"] if isinstance(v, Mapping) else v.causality
         if causality != "parameter":
             continue
-        if resolved is not None and name in resolved:
+        if name in resolved:
             values[name] = resolved[name]
-        elif name in fields:
-            value = getattr(parameters, name)
-            if value is None and name == "railpad_damping":
-                value = parameters.railpad.damping
-            elif value is None and name == "ballast_damping":
-                value = parameters.ballast.damping
-            if value is None:
-                raise ExportError(f"parameter {name!r} has no value in the parameter set")
-            values[name] = value
         elif name in options:
             values[name] = options[name]
         elif name == "reduction_f_max":
@@ -117,37 +99,38 @@ def parameter_values(variables: Sequence, parameters: TrackParameters, options: 
     return values
 
 
-def model_variables(model: str):
-    """The FMU variables of registry ``model`` from ``trackcore.fmi.variables`` (the
-    variable declarations shared with the pythonfmu FMUs)."""
-    try:
-        from ..fmi.variables import model_variables as declared
-    except ImportError:
-        raise ExportError("no FMU variable declarations available (trackcore.fmi.variables): pass variables=") \
-            from None
-    return declared(model)
-
-
 def export_model(model: str, parameters: TrackParameters | None = None, options: Mapping | None = None, *, out,
                  fmi_version: int = 2, platforms=("linux64",), f_max: float = 2000.0, tolerance: float = 0.01,
                  variables: Sequence | None = None, units: Mapping | None = None, model_identifier: str | None = None,
                  description: str | None = None, default_experiment: Mapping | None = None,
-                 input_limit: float = DEFAULT_INPUT_LIMIT, compiler: str = "auto") -> tuple[Path, dict]:
-    """Build registry ``model`` with ``parameters`` / ``options``, reduce it, and export
-    its native FMU to ``out``.  Returns (path, timings in s: system+reduction, export).
+                 input_limit: float = DEFAULT_INPUT_LIMIT, compiler: str = "auto",
+                 progress=None) -> tuple[Path, dict]:
+    """Build registry ``model`` with ``parameters`` / ``options``, reduce it (band up to
+    ``f_max`` [Hz], relative ``tolerance``) and export its native FMU to ``out``.
+    Returns (path, timings [s]: ``state_space_s`` model build + reduction,
+    ``export_s`` modal form + code + compile + zip).
 
-    variables: the FMU variable records (default: :func:`model_variables`).  Parameter
-    start values become the values used here.  Other arguments: see
+    The model, options, output path, platforms and compiler are checked before the
+    model is built (:func:`~trackcore.export.fmu.check_target`); parameters are checked
+    by the model build.  variables: the FMU variable records (default: the model's
+    :func:`trackcore.fmi.variables.model_variables`, as its pythonfmu FMU).
+    ``progress(dict)``: the reduction's reports.  Other arguments: see
     :func:`~trackcore.export.fmu.export_fmu`."""
     parameters = parameters or TrackParameters()
     options = registry.parse_options(model, dict(options or {}))
+    spec = registry.get_model(model)
+    if not spec.is_system:
+        raise ExportError(f"model {model!r} is analytical (a closed-form receptance, no state space): export one "
+                          "of the system models")
+    identifier = model_identifier or f"trackcore_{model}"
+    check_target(out, fmi_version=fmi_version, platforms=platforms, model_identifier=identifier,
+                 input_limit=input_limit, compiler=compiler)
     t0 = time.perf_counter()
-    ss = reduced_state_space(model, parameters, options, f_max=f_max, tolerance=tolerance)
+    ss = reduced_state_space(model, parameters, options, f_max=f_max, tolerance=tolerance, progress=progress)
     t1 = time.perf_counter()
     variables = list(model_variables(model) if variables is None else variables)
-    spec = registry.get_model(model)
     path = export_fmu(
-        ss, variables, model_identifier=model_identifier or f"trackcore_{model}",
+        ss, variables, model_identifier=identifier,
         description=description if description is not None else spec.title,
         provenance=provenance(model, parameters, options, ss, f_max=f_max, tolerance=tolerance), out=out,
         fmi_version=fmi_version, platforms=platforms, default_experiment=default_experiment,
