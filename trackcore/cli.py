@@ -1,7 +1,7 @@
 """The ``trackcore`` command line (also ``python -m trackcore``).
 
-Thin: it parses arguments and calls :mod:`trackcore.registry` and
-:mod:`trackcore.studies`; there is no physics here.
+Thin: it parses arguments and calls :mod:`trackcore.registry`, :mod:`trackcore.studies`
+and :func:`trackcore.export.export_model`; there is no physics here.
 
     trackcore models
     trackcore parameters
@@ -10,10 +10,16 @@ Thin: it parses arguments and calls :mod:`trackcore.registry` and
                          [--param NAME=VALUE ...] [--option NAME=VALUE ...]
                          [--csv FILE] [--plot FILE.png]
     trackcore study NAME|all --out DIR
+    trackcore export MODEL [--param NAME=VALUE ...] [--option NAME=VALUE ...] [--fmi 2|3]
+                     [--platform linux64|win64|darwin64 ...] [--f-max 2000] [--tolerance 0.01]
+                     --out X.fmu
 
-Misuse (unknown model, parameter, option, study or load case; a value outside its
-range; a problem too large for the machine; an unwritable or unsupported output file)
-and a numerical failure (a result that is not finite or not passive) print one line
+``export`` writes a native (compiled C) co-simulation FMU of a system model with every
+parameter and option fixed at the values given; progress and the timings go to stderr.
+
+Misuse (unknown model, parameter, option, study, load case or platform; a value outside
+its range; a problem too large for the machine; an unwritable or unsupported output
+file; no compiler for a platform) and a numerical failure (a result that is not finite or not passive) print one line
 ``trackcore: error: ...`` on stderr and exit with status 2.
 """
 from __future__ import annotations
@@ -86,6 +92,24 @@ def _parser() -> _Parser:
     s.add_argument("name", metavar="NAME", help="a study (table3, table4, figure5, ...; a wrong name lists them) "
                                                 "or 'all'")
     s.add_argument("--out", metavar="DIR", required=True, help="output folder (created if missing)")
+
+    e = sub.add_parser("export", help="write a native (compiled C) FMI co-simulation FMU of a model",
+                       description="Build and reduce a system model with fixed parameters and write a "
+                                   "co-simulation FMU whose binary is compiled C (no Python in the host).")
+    e.add_argument("model", metavar="MODEL", help="system model name (see `trackcore models`)")
+    e.add_argument("--param", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="track parameter in SI units, fixed in the FMU (see `trackcore parameters`)")
+    e.add_argument("--option", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="model option, fixed in the FMU (see `trackcore models`)")
+    e.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    e.add_argument("--platform", action="extend", nargs="+", metavar="P", default=[],
+                   help="binary platform(s): linux64 (default), win64, darwin64 (cross-built with ziglang); "
+                        "FMI 3 also x86_64-linux, x86_64-windows, x86_64-darwin, aarch64-darwin")
+    e.add_argument("--f-max", type=float, default=2000.0,
+                   help="upper frequency [Hz] the reduced model must reproduce (default 2000)")
+    e.add_argument("--tolerance", type=float, default=0.01,
+                   help="relative receptance error allowed up to --f-max (default 0.01)")
+    e.add_argument("--out", metavar="X.fmu", required=True, help="the FMU to write")
     return p
 
 
@@ -210,8 +234,35 @@ def _cmd_study(args) -> int:
     return 0
 
 
+def _cmd_export(args) -> int:
+    from .export import BuildError, CompilerNotFoundError, ExportError, export_model
+    from .parameters import REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE
+
+    spec = registry.get_model(args.model)
+    options = _pairs(args.option, "--option")
+    params = TrackParameters().replace(**_pairs(args.param, "--param"))
+    for flag, value, (lo, hi) in (("--f-max", args.f_max, REDUCTION_F_MAX_RANGE),
+                                  ("--tolerance", args.tolerance, REDUCTION_TOLERANCE_RANGE)):
+        if not lo <= value <= hi:
+            raise UsageError(f"{flag} {value:g} lies outside [{lo:g}, {hi:g}]")
+    t0 = time.perf_counter()
+    try:
+        path, timing = export_model(spec.name, params, options, out=args.out, fmi_version=args.fmi,
+                                    platforms=tuple(args.platform) or ("linux64",), f_max=args.f_max,
+                                    tolerance=args.tolerance, progress=_reduction_progress)
+    except (ExportError, CompilerNotFoundError, BuildError) as exc:
+        raise UsageError(str(exc)) from None
+    except ArithmeticError as exc:     # a model that cannot be stepped in modal form
+        raise NumericalError(f"model {spec.name}: {exc}") from None
+    _progress(f"[{time.perf_counter() - t0:6.1f} s] wrote {path} ({path.stat().st_size / 1024:.0f} kB, {spec.name}, "
+              f"FMI {args.fmi}.0, {', '.join(tuple(args.platform) or ('linux64',))}): model and "
+              f"reduction {timing['state_space_s']:.2f} s, modal form + C + compile + zip {timing['export_s']:.2f} s, "
+              f"total {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
 _COMMANDS = {"models": _cmd_models, "parameters": _cmd_parameters, "receptance": _cmd_receptance,
-             "study": _cmd_study}
+             "study": _cmd_study, "export": _cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:
