@@ -3,6 +3,7 @@
     python build_fmus.py                       # build fmus/*.fmu, check, report to out/validation
     python build_fmus.py --report DIR          # report elsewhere
     python build_fmus.py --no-report --only FE2DTrack
+    python build_fmus.py --no-native           # the pythonfmu FMUs only
 
 Each script ``fmus/<name>.py`` defines one pythonfmu slave (a ``trackcore.fmi.TrackSlave``
 subclass).  The FMU's resources receive a copy of the trackcore package under the
@@ -14,9 +15,16 @@ name unique to the build (``<stem>_<hash>``), and ``requirements.txt`` (numpy, s
 host needs a Python with them, as pythonfmu runs the slave in the host's interpreter).
 FMU state support is declared (``canGetAndSetFMUstate``, ``canSerializeFMUstate``).
 
+Beside each pythonfmu FMU, the native (compiled C, Python-free) FMUs of the same model
+with its default parameters are exported into ``fmus/native/`` (``trackcore.export``):
+``<Class>.fmu`` (FMI 2.0, linux64) and ``<Class>_fmi3.fmu`` (FMI 3.0, x86_64-linux),
+model identifier = the slave class name.  Model 5's reduced model comes from the disk
+cache (the one the pythonfmu build stages).
+
 After building, every FMU is checked with ``fmpy.validation.validate_fmu`` and
 ``fmutool -input X.fmu -check`` (fmu-manipulation-toolbox), and the validation report is
-written (:mod:`trackcore.fmu_validation`).
+written (:mod:`trackcore.fmu_validation`); it identifies the pythonfmu and the FMI 2
+native FMUs with the same criteria.
 """
 from __future__ import annotations
 
@@ -200,6 +208,47 @@ def build(dest: Path = SCRIPTS, only=None, package: Path = PACKAGE, progress=Non
     return built
 
 
+NATIVE = "native"
+
+
+def native_models(only=None) -> list[tuple[str, str, Path]]:
+    """(slave class name, registry model, script) of every FMU script (or those in ``only``)."""
+    out = []
+    for script in fmu_scripts(only):
+        cls = _slave_class(script)
+        out.append((cls.__name__, cls.model, script))
+    return out
+
+
+def build_native(dest: Path = SCRIPTS / NATIVE, only=None, fmi_versions=(2, 3), progress=None) -> list[BuiltFmu]:
+    """Export the native FMUs of the default parameter sets into ``dest`` (see the module
+    docstring); returns what was built, with export times [s] (model build + reduction
+    + modal form + compile + zip)."""
+    from trackcore.export import export_model_versions
+
+    say = progress or (lambda message: None)
+    t_start = time.perf_counter()
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    built = []
+    for name, model, script in native_models(only):
+        t0 = time.perf_counter()
+        say(f"[{t0 - t_start:6.1f} s] exporting {name} native FMI {', '.join(map(str, fmi_versions))} ...")
+        outs = {v: dest / f"{name}{'' if v == 2 else f'_fmi{v}'}.fmu" for v in fmi_versions}
+        paths, timing = export_model_versions(model, TrackParameters(), outs=outs, model_identifier=name,
+                                              progress=_progress, f_max=REDUCTION_DEFAULTS["reduction_f_max"],
+                                              tolerance=REDUCTION_DEFAULTS["reduction_tolerance"])
+        seconds = time.perf_counter() - t0
+        for version, path in paths.items():
+            # export time: the model and its reduction (shared) + this version's share of the rest
+            built.append(BuiltFmu(f"{name} native FMI {version}", Path(path), model, script,
+                                  timing["state_space_s"] + timing["export_s"] / len(paths), native=True,
+                                  fmi_version=version, twin=name))
+        say(f"[{time.perf_counter() - t_start:6.1f} s] exported {name} native in {seconds:.1f} s (model and "
+            f"reduction {timing['state_space_s']:.1f} s)")
+    return built
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--dest", default=str(SCRIPTS), help="where to write the FMUs (default fmus/)")
@@ -207,10 +256,14 @@ def main(argv=None) -> int:
                         help="validation report folder (default out/validation)")
     parser.add_argument("--no-report", action="store_true", help="build and check only")
     parser.add_argument("--only", nargs="*", help="slave class names to build (default: all)")
+    parser.add_argument("--no-native", action="store_true",
+                        help="skip the native FMUs (fmus/native/, trackcore.export)")
     args = parser.parse_args(argv)
 
     t_start = time.perf_counter()
     built = build(Path(args.dest), args.only, progress=_say)
+    if not args.no_native:
+        built += build_native(Path(args.dest) / NATIVE, args.only, progress=_say)
     ok = True
     wn = max([len(b.name) for b in built] + [3])
     wm = max([len(b.model) for b in built] + [5])
@@ -226,7 +279,8 @@ def main(argv=None) -> int:
             print(f"    validate: {message}")
         if fmu.fmutool_ok is False:
             print("    " + fmu.fmutool.replace("\n", "\n    "))
-    print(f"FMUs in {Path(args.dest).resolve()}")
+    print(f"FMUs in {Path(args.dest).resolve()}" + ("" if args.no_native else
+                                                     f", native FMUs in {(Path(args.dest) / NATIVE).resolve()}"))
     if not args.no_report:
         path = report(built, Path(args.report), progress=_say)
         print(f"validation report: {path}")

@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,13 +35,17 @@ __all__ = ["BuiltFmu", "check", "identify", "report", "fmutool_executable"]
 
 @dataclass
 class BuiltFmu:
-    """One built FMU: path, slave class name, registry model, build time [s], checks."""
+    """One built FMU: name, path, registry model, FMU script, build time [s], whether
+    it is a native (compiled C) FMU and its FMI version, the checks."""
 
     name: str
     path: Path
     model: str
     script: Path
     build_s: float
+    native: bool = False
+    fmi_version: int = 2
+    twin: str | None = None       # a native FMU: the name of its pythonfmu twin
     validation: list = field(default_factory=list)
     fmutool: str | None = None
     fmutool_ok: bool | None = None
@@ -67,9 +72,20 @@ def check(fmu: BuiltFmu) -> None:
 
 
 # ---------------------------------------------------------------------- validation report
+_REFERENCES: dict = {}
+
+
 def _references(model: str, options: dict, frequencies):
     """(label, receptance) references: the full model in the frequency domain and the
-    analytical discrete-support solution at the same load position."""
+    analytical discrete-support solution at the same load position (computed once per
+    model, options and frequencies: a pythonfmu FMU and its native twin share them)."""
+    key = (model, tuple(sorted(options.items())), np.asarray(frequencies).tobytes())
+    if key not in _REFERENCES:
+        _REFERENCES[key] = _compute_references(model, options, frequencies)
+    return _REFERENCES[key]
+
+
+def _compute_references(model: str, options: dict, frequencies):
     params = TrackParameters()
     spec = registry.get_model(model)
     opts = {k: v for k, v in options.items() if k in spec.options}
@@ -126,14 +142,26 @@ def _band_errors(f, err) -> dict:
 
 
 def _report_case(fmu: BuiltFmu, options: dict, directory: Path) -> tuple[list[str], str]:
-    """Identify one FMU with one parameter set; write its PNG; return Markdown lines and the verdict."""
+    """Identify one FMU with one parameter set; write its PNG; return Markdown lines and
+    the verdict.  A pythonfmu FMU gets the options as start values; a native FMU has
+    them fixed, so it is exported again with them (into a temporary folder)."""
     logs = []
     t0 = time.perf_counter()
-    result = identify(fmu.path, model=fmu.model, start_values=options, logger=lambda status, msg: logs.append(msg))
+    if fmu.native and options:
+        from .export import export_model
+
+        with tempfile.TemporaryDirectory(prefix="trackcore-report-") as tmp:
+            path, _ = export_model(fmu.model, TrackParameters(), options, out=Path(tmp) / fmu.path.name,
+                                   fmi_version=fmu.fmi_version, model_identifier=fmu.twin or "trackcore_track")
+            result = identify(path, model=fmu.model, logger=lambda status, msg: logs.append(msg))
+    else:
+        result = identify(fmu.path, model=fmu.model, start_values=None if fmu.native else options,
+                          logger=lambda status, msg: logs.append(msg))
     f, h = result["frequencies"], result["receptance"]
     refs = _references(fmu.model, options, f)
     label = ", ".join(f"{k}={v}" for k, v in options.items()) or "defaults"
     tag = "_".join(f"{k}-{v}" for k, v in options.items())
+    stem = fmu.name.replace(" ", "_")
     fig, ax = new_figure(3, 1, size=(8, 10))
     axes = ax[:, 0]
     axes[0].loglog(f, abs(h), "k.", ms=3, label=f"{fmu.name} (fmpy, multisine)")
@@ -155,8 +183,11 @@ def _report_case(fmu: BuiltFmu, options: dict, directory: Path) -> tuple[list[st
     for a in axes:
         a.legend(fontsize=7)
     axes[0].set_title(f"{fmu.name} ({label}): identified vs reference", fontsize=10)
-    png = save_figure(fig, directory / (f"{fmu.name}_receptance{'_' + tag if tag else ''}.png"))
-    lines = [f"## {fmu.name} (`{fmu.model}`), {label}", "", f"![{fmu.name}]({png.name})", "",
+    png = save_figure(fig, directory / (f"{stem}_receptance{'_' + tag if tag else ''}.png"))
+    lines = [f"## {fmu.name} (`{fmu.model}`), {label}", "", f"![{fmu.name}]({png.name})", ""]
+    if fmu.native and options:
+        lines += [f"(native FMU exported again with {label}: its parameters are fixed at export)", ""]
+    lines += [
              f"Run: {result['steps']} steps in {result['run_s']:.2f} s "
              f"({1e6 * result['run_s'] / result['steps']:.1f} µs/step including initialisation); "
              f"periodic steady state reached to {result['periodicity_error']:.1e} (relative change of the "
@@ -210,10 +241,16 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
              "h = 2e-5 s, 4 periods of transient discarded, last period analysed; the zero-order hold "
              "(sinc(fh) and half-step delay) is divided out, aliases (< 0.05 % at h = 2e-5 s) are not. "
              "Errors are complex relative errors |H_FMU - H_ref| / |H_ref|.", "",
-             "| FMU | model | build [s] | fmpy validate | fmutool -check |", "|---|---|---|---|---|"]
+             "Native FMUs (compiled C, `trackcore export`, default parameters fixed at export) are identified the "
+             "same way and judged by the same criterion as their pythonfmu twins; the FMI 3.0 native FMUs are "
+             "checked only (the same C core and model data as the FMI 2.0 ones, whose outputs they equal bit for "
+             "bit: tests/export).", "",
+             "| FMU | kind | model | build [s] | fmpy validate | fmutool -check |", "|---|---|---|---|---|---|"]
     for fmu in built:
         tool = {True: "ok", False: "FAILED", None: fmu.fmutool or "not run"}[fmu.fmutool_ok]
-        lines.append(f"| {fmu.name} | `{fmu.model}` | {fmu.build_s:.2f} | {len(fmu.validation)} messages | {tool} |")
+        kind = f"native FMI {fmu.fmi_version}.0" if fmu.native else "pythonfmu FMI 2.0"
+        lines.append(f"| {fmu.name} | {kind} | `{fmu.model}` | {fmu.build_s:.2f} | {len(fmu.validation)} messages "
+                     f"| {tool} |")
     lines.append("")
     verdicts = []
     sections = []
@@ -222,7 +259,10 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
             sections += [f"## {fmu.name}", "", f"fmpy validation failed: {fmu.validation}", ""]
             verdicts.append((fmu.name, "defaults", "FAIL (fmpy validation)"))
             continue
-        for options in [{}] + REPORT_CASES.get(fmu.name, []):
+        if fmu.native and fmu.fmi_version != 2:
+            verdicts.append((fmu.name, "defaults", "checked only (FMI 3.0: fmpy validate, fmutool -check)"))
+            continue
+        for options in [{}] + REPORT_CASES.get(fmu.twin or fmu.name, []):
             label = ", ".join(f"{k}={v}" for k, v in options.items()) or "defaults"
             say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: identifying {fmu.name} ({label}) ...")
             case_lines, verdict = _report_case(fmu, options, directory)

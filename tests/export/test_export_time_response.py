@@ -102,9 +102,9 @@ def test_simulate_fmu_runs_the_native_fmu(native_fmus):
     assert np.all(np.abs(y - y_ref).max(axis=0) <= bound)
 
 
-def test_libcosimpy_run_equals_the_stepper(native_fmus):
+def test_libcosimpy_run_equals_the_stepper_and_fmpy(native_fmus):
     """A second, independent master: OSP libcosim (libcosimpy) runs the native FMI 2
-    FE2D FMU, force overridden before every step (fixed step: libcosim's step size is an
+    FE2D FMU, force overridden before every step; equal to the fmpy run (fixed step: libcosim's step size is an
     integer number of ns).  Reference and tolerance as above.  Run in a child process;
     a crash while libcosim tears down after delivering the result only warns (known
     libcosim teardown issue, see README)."""
@@ -121,3 +121,11 @@ def test_libcosimpy_run_equals_the_stepper(native_fmus):
     y_ref, bound = zoh_reference(fmu.source.state_space, forces, np.full(len(forces), h))
     assert y.shape == y_ref.shape
     assert np.all(np.abs(y - y_ref).max(axis=0) <= bound)
+    # and the fmpy run of the same FMU (FMU2Slave loop, same forces and step), to the same
+    # round-off bound: not bit for bit, because libcosim passes each step size as the
+    # difference of two time points (ulps off h, so the FMU recomputes its coefficients)
+    with NativeSession(str(fmu.path)) as s:
+        s.initialise()
+        y_fmpy = s.run(forces, np.full(len(forces), h))
+    diff = np.abs(y - y_fmpy).max(axis=0)
+    assert np.all(diff <= bound)

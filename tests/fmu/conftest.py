@@ -52,3 +52,47 @@ def fmus(tmp_path_factory):
     if not os.environ.get("TRACKCORE_CACHE"):
         os.environ["TRACKCORE_CACHE"] = str(tmp_path_factory.mktemp("reduced-model-cache"))
     return LazyFmus(tmp_path_factory.mktemp("fmus"))
+
+
+class LazyNativeFmus:
+    """The native (compiled C, ``trackcore.export``) twins of the pythonfmu FMUs, exported
+    on first use per (FMU class name, options, FMI version) with the default parameters
+    and those options fixed, model identifier = the class name, as ``build_fmus.py``
+    exports them."""
+
+    def __init__(self, dest: Path):
+        build_fmus = load_build_fmus()
+        self.models = {name: model for name, model, _ in build_fmus.native_models()}
+        self.dest = dest
+        self._paths: dict = {}
+
+    def get(self, name: str, options: dict | None = None, fmi_version: int = 2) -> str:
+        from trackcore.export import export_model
+
+        key = (name, tuple(sorted((options or {}).items())), fmi_version)
+        if key not in self._paths:
+            tag = "_".join(f"{k}-{v}" for k, v in sorted((options or {}).items()))
+            out = self.dest / f"{name}{'_' + tag if tag else ''}_fmi{fmi_version}.fmu"
+            path, _ = export_model(self.models[name], None, options, out=out, fmi_version=fmi_version,
+                                   model_identifier=name)
+            self._paths[key] = str(path)
+        return self._paths[key]
+
+
+@pytest.fixture(scope="session")
+def native_twins(fmus, tmp_path_factory):
+    """:class:`LazyNativeFmus` (shares the session's reduced-model cache with ``fmus``)."""
+    return LazyNativeFmus(tmp_path_factory.mktemp("native-fmus"))
+
+
+@pytest.fixture(scope="session")
+def track_fmu(fmus, native_twins):
+    """track_fmu(kind, name, options) -> (FMU path, start values to set): the pythonfmu
+    FMU with the options as start values, or the native twin exported with them."""
+
+    def get(kind: str, name: str, options: dict | None = None):
+        if kind == "pythonfmu":
+            return fmus[name], (dict(options) if options else None)
+        return native_twins.get(name, options), None
+
+    return get

@@ -15,6 +15,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+#: The two kinds of FMU a model has: pythonfmu (tunable parameters, Python host) and
+#: native (compiled C, trackcore.export; parameters fixed at export).
+KINDS = ("pythonfmu", "native")
+
+
 def load_build_fmus():
     """The top-level build_fmus.py as a module."""
     if "build_fmus" not in sys.modules:

@@ -9,6 +9,8 @@ References (independent of the time-domain path):
   discrete supports (trackcore.analytical.discrete_receptance);
 * reciprocity and mirror symmetry of the track;
 * the FMU's own uninterrupted trajectory (rollback) and fmpy's FMU2Slave loop (libcosim).
+The identification and the libcosim run are repeated, with the same tolerances, for the
+native (compiled C, ``trackcore export``) twin of each FMU, default parameters.
 Identification as in test_identification.py: periodic Schroeder multisine held per
 step, h = 2e-5 s (aliases < 0.05 %), zero-order hold divided out.
 """
@@ -17,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmu_children import bad_start_value
-from fmu_helpers import assert_fmutool_check_passes, assert_parameter_as_in_library, run_in_child
+from fmu_helpers import KINDS, assert_fmutool_check_passes, assert_parameter_as_in_library, run_in_child
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -107,23 +109,24 @@ def identify_2x2(path, *, step_size=2e-5, frequency_resolution=5.0, transient_pe
 
 
 @pytest.fixture(scope="module")
-def identified(fmus):
-    """name -> (f, H, periodicity, s/step) for both FMUs, default parameters (67 sleepers,
-    8 elements per span, free ends).  Slowest reduced pole ~ -41 1/s: 4 transient periods
-    (0.8 s) leave < 1e-12 of the transient."""
-    return {name: identify_2x2(fmus[name]) for name in FMUS}
+def identified(track_fmu):
+    """(name, kind) -> (f, H, periodicity, s/step) for both FMUs, pythonfmu and native,
+    default parameters (67 sleepers, 8 elements per span, free ends).  Slowest reduced
+    pole ~ -41 1/s: 4 transient periods (0.8 s) leave < 1e-12 of the transient."""
+    return {(name, kind): identify_2x2(track_fmu(kind, name)[0]) for name in FMUS for kind in KINDS}
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", FMUS)
-def test_identified_2x2_receptance_matches_the_full_fe_model(identified, name):
+def test_identified_2x2_receptance_matches_the_full_fe_model(identified, name, kind):
     """All four entries within 1 % of max_ij |H_ij(f)| at every line 20 Hz - 2 kHz (the
     reduction target is 1 %; measured 0.07 % / 0.09 %).  Model 4's transfer
     receptance, where it is at least 2 % of the point receptance, also within 2 % of
     itself (measured 0.8 %); Model 3's is ~1e-4 of the point receptance (the seats are
     nearly conjugate points, see docs/results_3d.md) and only the normalised bound
     applies."""
-    f, h, periodic, _ = identified[name]
+    f, h, periodic, _ = identified[name, kind]
     assert periodic < 1e-8
     full = registry.build_system(FMUS[name], P0).receptance(f)
     scale = np.abs(full).max(axis=(1, 2))
@@ -135,24 +138,26 @@ def test_identified_2x2_receptance_matches_the_full_fe_model(identified, name):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", FMUS)
-def test_identified_receptance_is_reciprocal_and_mirror_symmetric(identified, name):
+def test_identified_receptance_is_reciprocal_and_mirror_symmetric(identified, name, kind):
     """Two independent runs give H_LR (right force, left rail) and H_RL (left force,
     right rail): equal by reciprocity, and H_LL = H_RR by the track's left-right
     symmetry, to 1e-8 of max |H| (round-off of the stepping; measured ~1e-11)."""
-    f, h, _, _ = identified[name]
+    f, h, _, _ = identified[name, kind]
     scale = np.abs(h).max()
     assert np.max(np.abs(h[:, 0, 1] - h[:, 1, 0])) < 1e-8 * scale
     assert np.max(np.abs(h[:, 0, 0] - h[:, 1, 1])) < 1e-8 * scale
 
 
 @pytest.mark.slow
-def test_rigid_sleeper_fmu_symmetric_load_vs_analytical(identified):
+@pytest.mark.parametrize("kind", KINDS)
+def test_rigid_sleeper_fmu_symmetric_load_vs_analytical(identified, kind):
     """Model 3 under equal loads (H_LL + H_LR from the identified matrix) vs the exact
     infinite discrete-support track: complex error within 0.5 % below 500 Hz (measured
     0.21 %) and within the paper's 5 % outside the pinned-pinned band (measured 3.9 %:
     the free-ended 42.9 m model itself is 3.4 % off in magnitude at 1043 Hz)."""
-    f, h, _, _ = identified["FE3DRigidSleeperTrack"]
+    f, h, _, _ = identified["FE3DRigidSleeperTrack", kind]
     ref = registry.receptance("analytical_discrete", P0, f)
     err = np.abs(h[:, 0, 0] + h[:, 0, 1] - ref) / np.abs(ref)
     outside = (f < PP_BAND[0]) | (f > PP_BAND[1])
@@ -319,12 +324,13 @@ def libcosim_two_inputs(fmu_path: str, force, step_size: float) -> dict:
 
 
 @pytest.mark.slow
-def test_libcosim_runs_the_3d_fmu_like_fmpy(fmus):
+@pytest.mark.parametrize("kind", KINDS)
+def test_libcosim_runs_the_3d_fmu_like_fmpy(track_fmu, kind):
     """libcosimpy and fmpy's FMU2Slave loop, independent forces on the two rails: the
-    same four outputs to 1e-12 of the largest value."""
+    same four outputs to 1e-12 of the largest value (pythonfmu FMU and native twin)."""
     rng = np.random.default_rng(5)
     force = 1e5 * rng.standard_normal((200, 2))
-    path = fmus["FE3DRigidSleeperTrack"]
+    path, _ = track_fmu(kind, "FE3DRigidSleeperTrack")
     r = run_in_child(libcosim_two_inputs, path, force.tolist(), 1e-4, timeout=300, tolerate_crash_at_exit=True)
     got = np.array(r["outputs"])
     with FmuSession(path) as s:

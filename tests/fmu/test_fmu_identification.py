@@ -1,5 +1,7 @@
 """Receptance identified from time-domain fmpy runs of the FMUs, compared with
-frequency-domain references (the user-facing contract of the FMUs).
+frequency-domain references (the user-facing contract of the FMUs).  Every test runs
+for the pythonfmu FMU and for its native (compiled C) twin with the same tolerances;
+the native FMU of a non-default parameter set is exported with it.
 
 Excitation: periodic Schroeder multisine (trackcore.identification), wheel force held
 over each communication step by an fmpy FMU2Slave loop; transient periods discarded,
@@ -26,6 +28,8 @@ from trackcore import registry
 from trackcore.models import two_dof
 from trackcore.parameters import TrackParameters
 
+from fmu_helpers import KINDS
+
 #: Every test here runs FMUs in child processes (seconds to minutes each): not in the quick run.
 pytestmark = pytest.mark.slow
 
@@ -47,11 +51,12 @@ def rel(a, b):
 
 
 # ---------------------------------------------------------------------- Model 1
-@pytest.fixture(scope="module")
-def two_dof_id(fmus):
-    """TwoDofTrack at h = 5e-5 s (its default step), lines every 2 Hz, 1 transient period
-    (0.5 s; slowest pole 280 1/s)."""
-    return identify(fmus["TwoDofTrack"], step_size=5e-5, frequency_resolution=2.0, transient_periods=1)
+@pytest.fixture(scope="module", params=KINDS)
+def two_dof_id(request, track_fmu):
+    """TwoDofTrack (pythonfmu, then native) at h = 5e-5 s (its default step), lines every
+    2 Hz, 1 transient period (0.5 s; slowest pole 280 1/s)."""
+    path, _ = track_fmu(request.param, "TwoDofTrack")
+    return identify(path, step_size=5e-5, frequency_resolution=2.0, transient_periods=1)
 
 
 def test_two_dof_fmu_matches_its_closed_form_receptance(two_dof_id):
@@ -94,11 +99,12 @@ def test_two_dof_fmu_vs_analytical_where_the_paper_says_it_is_good(two_dof_id):
         assert abs(m1 / m2 - 1) < mag_tol
 
 
-def test_hold_correction_is_what_makes_h_1e4_usable(fmus):
+@pytest.mark.parametrize("kind", KINDS)
+def test_hold_correction_is_what_makes_h_1e4_usable(track_fmu, kind):
     """At h = 1e-4 s the raw identified response is off by the hold itself (|1 -
     sinc(fh) e^{i pi f h}| ~ 0.6 at 2 kHz); divided by the hold factor it is within the
     alias bound (< 3 % up to 2 kHz, < 0.5 % up to 500 Hz) of the closed form."""
-    path = fmus["TwoDofTrack"]
+    path, _ = track_fmu(kind, "TwoDofTrack")
     f, h_raw, _ = identify(path, step_size=1e-4, frequency_resolution=5.0, transient_periods=1, correct_hold=False)
     ref = two_dof.receptance(TrackParameters(), f)
     h = h_raw / ident.zero_order_hold_factor(f, 1e-4, "end")
@@ -108,19 +114,22 @@ def test_hold_correction_is_what_makes_h_1e4_usable(fmus):
 
 
 # ---------------------------------------------------------------------- Model 2
-def test_fe2d_fmu_matches_the_full_fe_model(fmus):
+@pytest.mark.parametrize("kind", KINDS)
+def test_fe2d_fmu_matches_the_full_fe_model(track_fmu, kind):
     """FE2DTrack with its defaults (the paper's Model 2: 67 sleepers, 8 elements per
     span, free ends) vs the unreduced FE receptance: within 1 % at every line from 20 Hz
     to 2 kHz, the pinned-pinned band included (the reduction target is 1 %;
     h = 2e-5 s keeps aliases below 0.05 %).  Slowest pole of the reduced model ~ -41 1/s:
     4 transient periods (0.8 s) leave < 1e-12 of the transient."""
-    f, h, periodic = identify(fmus["FE2DTrack"], step_size=2e-5, frequency_resolution=5.0, transient_periods=4)
+    path, _ = track_fmu(kind, "FE2DTrack")
+    f, h, periodic = identify(path, step_size=2e-5, frequency_resolution=5.0, transient_periods=4)
     assert periodic < 1e-8
     full = registry.receptance("fe2d", TrackParameters(), f)
     assert rel(h, full).max() < 0.01
 
 
-def test_fe2d_fmu_matches_the_analytical_discrete_solution(fmus):
+@pytest.mark.parametrize("kind", KINDS)
+def test_fe2d_fmu_matches_the_analytical_discrete_solution(track_fmu, kind):
     """FE2DTrack vs the exact infinite-track solution: within 3 % from 20 Hz to 2 kHz
     outside the pinned-pinned band 890-1030 Hz, with the paper's discretisation for
     "virtually identical" results (12 rail elements per span, Sec. 3.1.1) and absorbing
@@ -132,8 +141,9 @@ def test_fe2d_fmu_matches_the_analytical_discrete_solution(fmus):
     ends (12 elements per span) is 11.1 % off (validation report), so the 5 % target
     inside it is not reached with the current absorbing-end defaults."""
     options = {"ends": "absorbing", "elements_per_span": 12}
-    f, h, periodic = identify(fmus["FE2DTrack"], step_size=2e-5, frequency_resolution=5.0, transient_periods=4,
-                              start_values=options)
+    path, start = track_fmu(kind, "FE2DTrack", options)
+    f, h, periodic = identify(path, step_size=2e-5, frequency_resolution=5.0, transient_periods=4,
+                              start_values=start)
     assert periodic < 1e-8
     ref = registry.receptance("analytical_discrete", TrackParameters(), f, load_position="sleeper")
     outside = (f < PP_BAND[0]) | (f > PP_BAND[1])

@@ -14,8 +14,8 @@ The variables are the pythonfmu FMUs' (:mod:`trackcore.fmi.variables`).
 """
 from .build import BuildError, CompilerNotFoundError, find_c_compiler, resolve_platforms, zig_command
 from .fmu import DEFAULT_EXPERIMENT, DEFAULT_INPUT_LIMIT, ExportError, check_target, export_fmu
-from .model import export_model, reduced_state_space
+from .model import export_model, export_model_versions, reduced_state_space
 
-__all__ = ["export_fmu", "export_model", "reduced_state_space", "check_target", "ExportError", "CompilerNotFoundError",
+__all__ = ["export_fmu", "export_model", "export_model_versions", "reduced_state_space", "check_target", "ExportError", "CompilerNotFoundError",
            "BuildError", "find_c_compiler", "zig_command", "resolve_platforms", "DEFAULT_EXPERIMENT",
            "DEFAULT_INPUT_LIMIT"]

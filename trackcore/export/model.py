@@ -16,7 +16,7 @@ from ..parameters import TrackParameters
 from ..fmi.variables import model_variables
 from .fmu import DEFAULT_INPUT_LIMIT, ExportError, check_target, export_fmu, trackcore_version
 
-__all__ = ["reduced_state_space", "provenance", "parameter_values", "export_model", "model_variables"]
+__all__ = ["reduced_state_space", "provenance", "parameter_values", "export_model", "export_model_versions"]
 
 
 def reduced_state_space(model: str, parameters: TrackParameters | None = None, options: Mapping | None = None, *,
@@ -116,24 +116,43 @@ def export_model(model: str, parameters: TrackParameters | None = None, options:
     :func:`trackcore.fmi.variables.model_variables`, as its pythonfmu FMU).
     ``progress(dict)``: the reduction's reports.  Other arguments: see
     :func:`~trackcore.export.fmu.export_fmu`."""
+    paths, timings = export_model_versions(
+        model, parameters, options, outs={fmi_version: out}, platforms=platforms, f_max=f_max, tolerance=tolerance,
+        variables=variables, units=units, model_identifier=model_identifier, description=description,
+        default_experiment=default_experiment, input_limit=input_limit, compiler=compiler, progress=progress)
+    return paths[fmi_version], timings
+
+
+def export_model_versions(model: str, parameters: TrackParameters | None = None, options: Mapping | None = None, *,
+                          outs: Mapping[int, Any], platforms=("linux64",), f_max: float = 2000.0,
+                          tolerance: float = 0.01, variables: Sequence | None = None, units: Mapping | None = None,
+                          model_identifier: str | None = None, description: str | None = None,
+                          default_experiment: Mapping | None = None, input_limit: float = DEFAULT_INPUT_LIMIT,
+                          compiler: str = "auto", progress=None) -> tuple[dict[int, Path], dict]:
+    """:func:`export_model` for several FMI versions from one model build and reduction:
+    ``outs`` maps FMI version (2, 3) -> output path.  Returns ({version: path}, timings
+    [s]: ``state_space_s``, ``export_s`` of all versions together)."""
     parameters = parameters or TrackParameters()
     options = registry.parse_options(model, dict(options or {}))
     spec = registry.get_model(model)
     if not spec.is_system:
         raise ExportError(f"model {model!r} is analytical (a closed-form receptance, no state space): export one "
                           "of the system models")
+    if not outs:
+        raise ExportError("no output given")
     identifier = model_identifier or f"trackcore_{model}"
-    check_target(out, fmi_version=fmi_version, platforms=platforms, model_identifier=identifier,
-                 input_limit=input_limit, compiler=compiler)
+    for version, out in outs.items():
+        check_target(out, fmi_version=version, platforms=platforms, model_identifier=identifier,
+                     input_limit=input_limit, compiler=compiler)
     t0 = time.perf_counter()
     ss = reduced_state_space(model, parameters, options, f_max=f_max, tolerance=tolerance, progress=progress)
     t1 = time.perf_counter()
     variables = list(model_variables(model) if variables is None else variables)
-    path = export_fmu(
-        ss, variables, model_identifier=identifier,
-        description=description if description is not None else spec.title,
-        provenance=provenance(model, parameters, options, ss, f_max=f_max, tolerance=tolerance), out=out,
-        fmi_version=fmi_version, platforms=platforms, default_experiment=default_experiment,
-        parameter_values=parameter_values(variables, parameters, options, f_max=f_max, tolerance=tolerance),
-        units=units, input_limit=input_limit, compiler=compiler)
-    return path, {"state_space_s": t1 - t0, "export_s": time.perf_counter() - t1}
+    facts = provenance(model, parameters, options, ss, f_max=f_max, tolerance=tolerance)
+    values = parameter_values(variables, parameters, options, f_max=f_max, tolerance=tolerance)
+    paths = {version: export_fmu(
+        ss, variables, model_identifier=identifier, description=description if description is not None else spec.title,
+        provenance=facts, out=out, fmi_version=version, platforms=platforms, default_experiment=default_experiment,
+        parameter_values=values, units=units, input_limit=input_limit, compiler=compiler)
+        for version, out in outs.items()}
+    return paths, {"state_space_s": t1 - t0, "export_s": time.perf_counter() - t1}
