@@ -1,13 +1,17 @@
 """FMU co-simulation cost: microseconds per communication step, real-time factor, and
-start-up (initialisation) times on an idle and on a loaded machine.
+start-up (initialisation) times on an idle and on a loaded machine, for the pythonfmu
+FMUs and their native (compiled C) twins.
 
     python benchmarks/fmu_benchmark.py [--steps 20000] [--repeat 5] [--only TwoDofTrack FE2DTrack]
                                        [--baseline REV] [--load 1] [--startup-runs 2]
+                                       [--c-steps 200000] [--no-native]
 
-Builds the trackcore FMUs (``build_fmus.build``), a trivial pythonfmu FMU (an echo slave:
-one input copied to two outputs, no physics) and, with ``--baseline REV``, the same FMUs
-from the trackcore package of git revision REV (e.g. ``main``), all in the same run.
-Nothing sets thread variables: the FMUs run as a user runs them.
+Builds the trackcore FMUs (``build_fmus.build``), their native FMI 2 twins
+(``build_fmus.build_native``: ``trackcore.export`` with the default parameters, export
+time = model build + reduction + modal form + C + compile + zip), a trivial pythonfmu
+FMU (an echo slave: one input copied to two outputs, no physics) and, with ``--baseline
+REV``, the same FMUs from the trackcore package of git revision REV (e.g. ``main``), all
+in the same run.  Nothing sets thread variables: the FMUs run as a user runs them.
 
 1. Per step: in one fresh Python process, a plain ``fmpy.fmi2.FMU2Slave`` loop --
    setReal(all inputs: wheel forces), doStep(h), getReal(all outputs: rail displacements
@@ -15,7 +19,13 @@ Nothing sets thread variables: the FMUs run as a user runs them.
    they share the machine's load.  The echo slave is what pythonfmu + fmpy cost by
    themselves; the goal is that the track physics adds no more than that (ratio <= 2).
    Real-time factor = simulated time / wall time = h / (time per step).
-2. Start-up: each FMU instantiated and initialised (model build and reduction) in a
+   The same loop at h = 1e-5 s is run again while ``--load`` other processes keep the
+   CPU busy (pure-Python busy loops); idle, loaded and their ratio side by side.
+2. C host (native FMUs): ``tests/fmu/native_host/fmi2_stream_host.c`` compiled with the
+   system compiler (-O2), in a process with no Python: per step fmi2SetReal(all inputs)
+   + fmi2DoStep(h = 1e-5 s) + fmi2GetReal(all outputs), median of 5 repetitions of
+   ``--c-steps`` steps; idle and loaded.
+3. Start-up: each FMU instantiated and initialised (model build and reduction) in a
    fresh process, ``--startup-runs`` times idle and as often while ``--load`` other
    processes keep the CPU busy (pure-Python busy loops), the cases interleaved so that a
    baseline and its FMU see the same conditions; medians and their ratios.
@@ -25,6 +35,7 @@ Prints tables; asserts nothing.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -152,6 +163,19 @@ def _subprocess(args: list[str]) -> dict:
 BUSY = "import time\nend = time.monotonic() + 3600\nwhile time.monotonic() < end:\n    pass\n"
 
 
+@contextlib.contextmanager
+def busy_processes(n: int):
+    """``n`` pure-Python busy loops in other processes while the block runs."""
+    loaders = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(n)]
+    try:
+        time.sleep(0.5 if loaders else 0.0)
+        yield
+    finally:
+        for proc in loaders:
+            proc.kill()
+            proc.wait()
+
+
 def startup_times(rows, runs: int, load: int) -> dict:
     """name -> {"idle": [init s], "loaded": [init s]} from fresh processes (cold starts),
     interleaved: every run goes through all FMUs idle, then all with ``load`` busy
@@ -159,19 +183,46 @@ def startup_times(rows, runs: int, load: int) -> dict:
     out = {name: {"idle": [], "loaded": [], "instantiate": []} for name, _ in rows}
     for _ in range(runs):
         for condition in ("idle", "loaded"):
-            loaders = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(load if condition == "loaded" else 0)]
-            try:
-                time.sleep(0.5 if loaders else 0.0)
+            with busy_processes(load if condition == "loaded" else 0):
                 for name, path in rows:
                     r = _subprocess(["--cold-start", str(path)])
                     out[name][condition].append(r["initialise_s"])
                     out[name]["instantiate"].append(r["instantiate_s"])
                     print(f"  start-up {condition:6s} {name}: {r['initialise_s']:.2f} s", file=sys.stderr, flush=True)
-            finally:
-                for proc in loaders:
-                    proc.kill()
-                    proc.wait()
     return out
+
+
+H_REAL_TIME = 1e-5
+
+
+def c_host(folder: Path) -> Path:
+    """The FMI 2 C host of the tests, compiled with the system compiler (-O2)."""
+    from trackcore.export import find_c_compiler
+
+    exe = folder / "fmi2_stream_host"
+    subprocess.run(find_c_compiler() + ["-std=c99", "-O2", "-o", str(exe),
+                                        str(ROOT / "tests" / "fmu" / "native_host" / "fmi2_stream_host.c"),
+                                        "-ldl", "-lm"], check=True)
+    return exe
+
+
+def c_host_seconds_per_step(host: Path, fmu: Path, folder: Path, steps: int, h: float = H_REAL_TIME) -> float:
+    """Seconds per step of a native FMI 2 FMU in the C host (no Python in the process):
+    setReal(all inputs) + doStep(h) + getReal(all outputs), median of 5 repetitions."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    unpacked = folder / fmu.stem
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(unpacked)
+    vr_in = ",".join(str(v.valueReference) for v in md.modelVariables if v.causality == "input")
+    vr_out = ",".join(str(v.valueReference) for v in md.modelVariables if v.causality == "output")
+    binary = unpacked / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    run = subprocess.run([str(host), str(binary), md.guid, vr_in, vr_out, "bench", str(steps), repr(h)],
+                         capture_output=True, text=True, env={}, check=True)
+    return 1e-9 * float(run.stdout.split()[1])
 
 
 def baseline_package(revision: str, into: Path) -> Path:
@@ -195,6 +246,8 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", help="git revision whose trackcore is built and measured beside (e.g. main)")
     parser.add_argument("--load", type=int, default=1, help="busy processes during the loaded start-ups (default 1)")
     parser.add_argument("--startup-runs", type=int, default=2, help="cold starts per FMU and condition (default 2)")
+    parser.add_argument("--c-steps", type=int, default=200_000, help="steps per C-host repetition (default 200000)")
+    parser.add_argument("--no-native", action="store_true", help="leave out the native FMUs")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--cold-start", help=argparse.SUPPRESS)
     parser.add_argument("--step-sizes", default="[1e-4, 1e-5]", help=argparse.SUPPRESS)
@@ -217,6 +270,8 @@ def main(argv=None) -> int:
         built = build_fmus.build(tmp / "fmus", args.only)
         build_total = time.perf_counter() - t0
         rows = [(b.name, b.path, b.build_s) for b in built]
+        natives = [] if args.no_native else build_fmus.build_native(tmp / "native", args.only, fmi_versions=(2,))
+        native_rows = [(f"{b.twin} native", b.path, b.build_s) for b in natives]
         if args.baseline:
             (tmp / "baseline").mkdir()
             package = baseline_package(args.baseline, tmp / "baseline")
@@ -229,12 +284,26 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         echo_path = FmuBuilder.build_FMU(script, dest=tmp / "fmus")
         echo_build = time.perf_counter() - t0
-        rows = [("EchoSlave (trivial)", echo_path, echo_build)] + rows
+        rows = [("EchoSlave (trivial)", echo_path, echo_build)] + sorted(rows + native_rows)
         print("measuring the step loop ...", file=sys.stderr, flush=True)
         measured = measure([Path(p) for _, p, _ in rows], args.steps, step_sizes, args.repeat)
+        print(f"measuring the step loop at h = {H_REAL_TIME:g} s with {args.load} busy process(es) ...",
+              file=sys.stderr, flush=True)
+        with busy_processes(args.load):
+            loaded = measure([Path(p) for _, p, _ in rows], args.steps, [H_REAL_TIME], args.repeat)
+        c_times = {}
+        if native_rows:
+            print("measuring the native FMUs in the C host, idle and loaded ...", file=sys.stderr, flush=True)
+            host = c_host(tmp)
+            for name, path, _ in native_rows:
+                c_times[name] = {"idle": c_host_seconds_per_step(host, Path(path), tmp, args.c_steps)}
+            with busy_processes(args.load):
+                for name, path, _ in native_rows:
+                    c_times[name]["loaded"] = c_host_seconds_per_step(host, Path(path), tmp, args.c_steps)
         print("measuring start-up times ...", file=sys.stderr, flush=True)
         startup = startup_times([(name, path) for name, path, _ in rows], args.startup_runs, args.load)
-        results = {name: dict(measured[str(path)], build_s=build_s, startup=startup[name])
+        results = {name: dict(measured[str(path)], build_s=build_s, startup=startup[name],
+                              loaded=loaded[str(path)]["per_step"][repr(H_REAL_TIME)], c_host=c_times.get(name))
                    for name, path, build_s in rows}
 
     echo = results["EchoSlave (trivial)"]["per_step"]
@@ -256,7 +325,30 @@ def main(argv=None) -> int:
         print(f"{name:<{w}} {r['n_states']:>6}   " + "   ".join(cells))
     print("\nRTF = h / median time per step (> 1: faster than real time); x echo = median time per step / the "
           "trivial FMU's (runs interleaved, so the medians see the same load; the echo sets 1 input and reads 2 "
-          "outputs, the 3D FMUs 2 and 4).")
+          "outputs, the 3D FMUs 2 and 4).  '<model> native': the compiled-C twin (trackcore export, FMI 2).")
+
+    h = H_REAL_TIME
+    key = repr(h)
+    print(f"\nh = {h:g} s, idle and with {args.load} busy process(es) on the {os.cpu_count()} cores (fmpy loop: median "
+          f"of {args.repeat} runs of {args.steps} steps; C host: median of 5 runs of {args.c_steps} steps, no Python "
+          "in the process)")
+    head = (f"{'FMU':<{w}} {'states':>6} {'export':>7} | {'fmpy us/step idle':>17} {'loaded':>7} {'ratio':>6} "
+            f"{'RTF idle':>8} {'RTF load':>8} | {'C host us/step idle':>19} {'loaded':>7} {'ratio':>6} "
+            f"{'RTF idle':>8} {'RTF load':>8}")
+    print(head)
+    print("-" * len(head))
+    for name, r in results.items():
+        idle, load = r["per_step"][key]["median"], r["loaded"]["median"]
+        export = f"{r['build_s']:6.2f}s" if name.endswith(" native") else f"{'':>7}"
+        line = (f"{name:<{w}} {r['n_states']:>6} {export} | {1e6 * idle:>17.2f} {1e6 * load:>7.2f} {load / idle:>6.2f} "
+                f"{h / idle:>8.2f} {h / load:>8.2f} |")
+        c = r.get("c_host")
+        if c:
+            line += (f" {1e6 * c['idle']:>19.3f} {1e6 * c['loaded']:>7.3f} {c['loaded'] / c['idle']:>6.2f} "
+                     f"{h / c['idle']:>8.1f} {h / c['loaded']:>8.1f}")
+        print(line)
+    print("export: trackcore.export with the default parameters (model build + reduction + modal form + C + "
+          "compile + zip; Model 5's reduced model from the disk cache); ratio = loaded / idle; RTF = h / time per step.")
 
     print(f"\nStart-up (fmi2Instantiate, then setup + enter/exit initialisation: model build, reduction, modal "
           f"decomposition) in fresh processes, median of {args.startup_runs}; loaded = with {args.load} busy "

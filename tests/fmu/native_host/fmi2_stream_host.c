@@ -4,8 +4,8 @@
  * usage: fmi2_stream_host <binary.so> <guid> <vr_in> <vr_out1,vr_out2,...> run
  *          reads "h u" per line from stdin: sets the input to u [N], steps by h [s],
  *          prints the outputs after each step (%.17g); a refused step prints "discard"
- *        fmi2_stream_host <binary.so> <guid> <vr_in> <vr_outs> bench <steps> <h>
- *          steps with u = 1e5 sin(0.01 k) N: setReal + doStep + getReal per step; prints
+ *        fmi2_stream_host <binary.so> <guid> <vr_in[,vr_in2]> <vr_outs> bench <steps> <h>
+ *          steps with u = 1e5 sin(0.01 k) N on every input: setReal + doStep + getReal per step; prints
  *          "ns_per_step <value>" (median of 5 repetitions)
  *        fmi2_stream_host <binary.so> <guid> <vr_in> <vr_outs> abuse <vr_param> <value>
  *          wrong calls in a row, two instances, states left unfreed; prints each status;
@@ -92,8 +92,8 @@ static int compare(const void *a, const void *b) {
 }
 
 int main(int argc, char **argv) {
-    fmi2ValueReference vr_in, vr_out[16];
-    size_t n_out = 0;
+    fmi2ValueReference vr_in, vr_ins[16], vr_out[16];
+    size_t n_out = 0, n_in = 0, j;
     char *list, *tok;
     if (argc < 6) { fprintf(stderr, "wrong arguments\n"); return 2; }
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -105,7 +105,9 @@ int main(int argc, char **argv) {
     get_state = sym("fmi2GetFMUstate"); set_state = sym("fmi2SetFMUstate"); free_state = sym("fmi2FreeFMUstate");
     state_size = sym("fmi2SerializedFMUstateSize"); serialize = sym("fmi2SerializeFMUstate");
     deserialize = sym("fmi2DeSerializeFMUstate");
-    vr_in = (fmi2ValueReference)atoi(argv[3]);
+    for (tok = strtok(argv[3], ","); tok && n_in < 16; tok = strtok(NULL, ",")) vr_ins[n_in++] = atoi(tok);
+    if (n_in == 0) { fprintf(stderr, "no input value reference\n"); return 2; }
+    vr_in = vr_ins[0];
     list = argv[4];
     for (tok = strtok(list, ","); tok && n_out < 16; tok = strtok(NULL, ",")) vr_out[n_out++] = atoi(tok);
 
@@ -129,14 +131,15 @@ int main(int argc, char **argv) {
     }
     if (strcmp(argv[5], "bench") == 0 && argc == 8) {
         long steps = atol(argv[6]), k;
-        double h = atof(argv[7]), y[16], times[5], sink = 0.0;
+        double h = atof(argv[7]), us[16], y[16], times[5], sink = 0.0;
         int rep;
         fmi2Component c = start("bench", argv[2]);
         for (rep = 0; rep < 5; rep++) {
             double t0 = now(), t = 0.0;
             for (k = 0; k < steps; k++) {
                 double u = 1e5 * sin(0.01 * (double)k);
-                set_real(c, &vr_in, 1, &u);
+                for (j = 0; j < n_in; j++) us[j] = u;
+                set_real(c, vr_ins, n_in, us);
                 do_step(c, t, h, 1);
                 get_real(c, vr_out, n_out, y);
                 sink += y[0];

@@ -2,7 +2,7 @@
  * tests and the benchmark; the FMI 3 twin of fmi2_stream_host.c (same modes and output).
  *
  * usage: fmi3_stream_host <binary.so> <token> <vr_in> <vr_out1,vr_out2,...> run
- *        fmi3_stream_host <binary.so> <token> <vr_in> <vr_outs> bench <steps> <h>
+ *        fmi3_stream_host <binary.so> <token> <vr_in[,vr_in2]> <vr_outs> bench <steps> <h>
  *        fmi3_stream_host <binary.so> <token> <vr_in> <vr_outs> abuse <vr_param> <value> */
 #define _POSIX_C_SOURCE 199309L
 #include <dlfcn.h>
@@ -84,8 +84,8 @@ static int compare(const void *a, const void *b) {
 }
 
 int main(int argc, char **argv) {
-    vr_t vr_in, vr_out[16];
-    size_t n_out = 0;
+    vr_t vr_in, vr_ins[16], vr_out[16];
+    size_t n_out = 0, n_in = 0, j;
     char *tok;
     if (argc < 6) { fprintf(stderr, "wrong arguments\n"); return 2; }
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -97,7 +97,9 @@ int main(int argc, char **argv) {
     get_state = sym("fmi3GetFMUState"); set_state = sym("fmi3SetFMUState"); free_state = sym("fmi3FreeFMUState");
     state_size = sym("fmi3SerializedFMUStateSize"); serialize = sym("fmi3SerializeFMUState");
     deserialize = sym("fmi3DeserializeFMUState");
-    vr_in = (vr_t)atoi(argv[3]);
+    for (tok = strtok(argv[3], ","); tok && n_in < 16; tok = strtok(NULL, ",")) vr_ins[n_in++] = atoi(tok);
+    if (n_in == 0) { fprintf(stderr, "no input value reference\n"); return 2; }
+    vr_in = vr_ins[0];
     for (tok = strtok(argv[4], ","); tok && n_out < 16; tok = strtok(NULL, ",")) vr_out[n_out++] = (vr_t)atoi(tok);
 
     if (strcmp(argv[5], "run") == 0) {
@@ -120,14 +122,15 @@ int main(int argc, char **argv) {
     }
     if (strcmp(argv[5], "bench") == 0 && argc == 8) {
         long steps = atol(argv[6]), k;
-        double h = atof(argv[7]), y[16], times[5], sink = 0.0;
+        double h = atof(argv[7]), us[16], y[16], times[5], sink = 0.0;
         int rep;
         fmi3Instance c = start("bench", argv[2]);
         for (rep = 0; rep < 5; rep++) {
             double t0 = now(), t = 0.0;
             for (k = 0; k < steps; k++) {
                 double u = 1e5 * sin(0.01 * (double)k);
-                set_real(c, &vr_in, 1, &u, 1);
+                for (j = 0; j < n_in; j++) us[j] = u;
+                set_real(c, vr_ins, n_in, us, n_in);
                 step(c, t, h);
                 get_real(c, vr_out, n_out, y, n_out);
                 sink += y[0];
