@@ -31,3 +31,22 @@ def test_readme_library_block_runs():
         assert sp.issparse(getattr(system, name))
     assert isinstance(system.input_matrix, np.ndarray) and isinstance(system.output_matrix, np.ndarray)
     assert ss.n_states > 0 and ss.info["max_pole_real_part"] < 0
+
+
+def test_readme_export_block_runs(tmp_path, monkeypatch):
+    """README's native-FMU library call runs as written (in a temporary folder) and
+    writes what its comment says: an FMI 3.0 FMU with the parameter and option given
+    (reference: the model description fmpy reads) and the two timings in seconds."""
+    from fmpy import read_model_description
+
+    text = README.read_text()
+    section = text[text.index("### Native FMUs"):]
+    match = re.search(r"```python\n(.*?)```", section, re.S)
+    assert match, "README has no python block under 'Native FMUs'"
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(match.group(1), str(README), "exec"), namespace)
+    md = read_model_description(str(namespace["path"]))
+    start = {v.name: v.start for v in md.modelVariables}
+    assert md.fmiVersion == "3.0" and float(start["railpad_stiffness"]) == 585e6 and start["ends"] == "absorbing"
+    assert set(namespace["timings"]) == {"state_space_s", "export_s"}
