@@ -57,3 +57,33 @@ def test_native_model_description_equals_the_pythonfmu_one(fmus, native_twins, n
 @pytest.mark.parametrize("name", LARGE)
 def test_native_model_description_equals_the_pythonfmu_one_3d(fmus, native_twins, name):
     _compare(fmus[name], native_twins.get(name))
+
+
+@pytest.mark.slow
+def test_build_fmus_exports_checks_and_reports_the_native_twins(fmus, tmp_path):
+    """``build_fmus.build_native`` (as ``python build_fmus.py`` runs it) writes the FMI 2
+    and FMI 3 native FMUs of TwoDofTrack with the class name as model identifier; both
+    pass fmpy validation and fmutool; the validation report judges the FMI 2 one by the
+    pythonfmu FMU's criterion (reference: the closed-form full model and the analytical
+    solution, as for the pythonfmu FMU) and lists the FMI 3 one as checked."""
+    from pathlib import Path
+
+    from fmu_helpers import load_build_fmus
+
+    from trackcore.fmu_validation import BuiltFmu, check, report
+
+    build_fmus = load_build_fmus()
+    natives = build_fmus.build_native(tmp_path / "native", ["TwoDofTrack"])
+    assert [(b.name, b.fmi_version, b.path.name) for b in natives] == [
+        ("TwoDofTrack native FMI 2", 2, "TwoDofTrack.fmu"), ("TwoDofTrack native FMI 3", 3, "TwoDofTrack_fmi3.fmu")]
+    for b in natives:
+        check(b)
+        assert b.validation == [] and b.fmutool_ok is True, (b.validation, b.fmutool)
+        assert read_model_description(str(b.path)).coSimulation.modelIdentifier == "TwoDofTrack"
+    python = BuiltFmu("TwoDofTrack", Path(fmus["TwoDofTrack"]), "two_dof", Path("fmus/two_dof_track.py"), 0.0)
+    check(python)
+    text = report([python] + natives, tmp_path / "report").read_text()
+    assert "| TwoDofTrack | defaults | PASS |" in text
+    assert "| TwoDofTrack native FMI 2 | defaults | PASS |" in text
+    assert "| TwoDofTrack native FMI 3 | defaults | checked only" in text
+    assert (tmp_path / "report" / "TwoDofTrack_native_FMI_2_receptance.png").is_file()
