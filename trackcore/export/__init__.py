@@ -3,7 +3,10 @@ order hold, real block-diagonal modal form) by compiled C, as FMI 2.0 or FMI 3.0
 co-simulation FMUs that need no Python in the host.
 
 * :func:`export_fmu` -- state space + FMU variables -> FMU (the core entry);
-* :func:`export_model` -- registry model + parameters -> FMU (builds and reduces it);
+* :func:`export_model` -- registry model + parameters -> FMU (builds and reduces it; the
+  ``trackcore export`` command); :func:`export_model_versions` -- the same for FMI 2
+  and 3 from one reduction; :func:`check_target` -- output, platforms and compiler
+  checked before any work;
 * :mod:`trackcore.export.build` -- compilers (system ``cc``, Zig for cross-builds) and
   platforms; :mod:`trackcore.export.binaries` -- reading ELF / PE / Mach-O files.
 
