@@ -39,6 +39,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("fmi.variables", "fmu_host", "studies.common"),
     ("fmi.slave", "studies.table3", "studies.table4", "studies.figure5", "studies.two_dof_mass",
      "studies.figure6", "studies.impact_models"),
+    ("fmi.wheel",),
     ("fmi", "studies.figure7", "studies.figure9"),
     ("studies.figure8",),
     ("studies", "fmu_validation"),

@@ -4,7 +4,9 @@ tunable parameters).
 * :mod:`trackcore.fmi.variables` -- the variables of each model's FMU (units, bounds,
   model structure), plain data, testable without building an FMU;
 * :mod:`trackcore.fmi.slave` -- :class:`TrackSlave`, the pythonfmu slave: life cycle,
-  stepping, FMU state.
+  stepping, FMU state;
+* :mod:`trackcore.fmi.wheel` -- :class:`WheelOnTrackSlave`, the same slave with a wheel,
+  its Hertz contact and an irregularity on the track inside (the interaction stepper).
 
 An FMU script is a subclass naming the model::
 
@@ -13,6 +15,8 @@ An FMU script is a subclass naming the model::
         model = "fe2d"
 """
 from .slave import STATE_FORMAT, TrackSlave
-from .variables import UNITS, Variable, model_variables
+from .variables import UNITS, Variable, model_variables, wheel_on_track_variables
+from .wheel import WheelOnTrackSlave
 
-__all__ = ["TrackSlave", "STATE_FORMAT", "Variable", "model_variables", "UNITS"]
+__all__ = ["TrackSlave", "WheelOnTrackSlave", "STATE_FORMAT", "Variable", "model_variables",
+           "wheel_on_track_variables", "UNITS"]

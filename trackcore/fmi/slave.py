@@ -44,8 +44,7 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .. import registry
 from .._version import __version__
-from ..parameters import (REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE, WHEEL_FORCE_LIMIT, ParameterError,
-                          TrackParameters)
+from ..parameters import REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE, ParameterError, TrackParameters
 from ..reduction import cache, progress_text
 from ..linalg import single_blas_thread
 from ..statespace import ZohStepper
@@ -157,8 +156,10 @@ class TrackSlave(Fmi2Slave):
             shipped = Path(self.resources) / SHIPPED_MODELS_FOLDER
             if shipped.is_dir():
                 cache.add_cache_directory(shipped)
-        variables = model_variables(spec)
+        variables = self.declared_variables()
         self._input_names = tuple(v.name for v in variables if v.causality == "input")
+        # (lower, upper, unit) of every input: beyond them (or NaN) a step is refused
+        self._input_bounds = [(v.min, v.max, v.unit or "") for v in variables if v.causality == "input"]
         self._output_names = tuple(v.name for v in variables if v.causality == "output")
         self._inputs = [0.0] * len(self._input_names)
         self._outputs = [0.0] * len(self._output_names)
@@ -212,6 +213,10 @@ class TrackSlave(Fmi2Slave):
             return UnitReal(name, unit=v.unit, min=v.min, max=v.max, **common)
         return String(name, **common)
 
+    def declared_variables(self) -> list:
+        """The FMU's variables (:mod:`trackcore.fmi.variables`), in value reference order."""
+        return model_variables(self._spec)
+
     # ------------------------------------------------------------------ model description
     def to_xml(self, model_options: dict | None = None) -> Element:
         """Model description with units, min/max, UnitDefinitions, ModelStructure
@@ -220,7 +225,7 @@ class TrackSlave(Fmi2Slave):
         options.setdefault("canGetAndSetFMUstate", True)
         options.setdefault("canSerializeFMUstate", True)
         root = super().to_xml(options)
-        variables = model_variables(self._spec)
+        variables = self.declared_variables()
         children = list(root)
         position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
         root.insert(position, unit_definitions(variables))
@@ -353,7 +358,8 @@ class TrackSlave(Fmi2Slave):
         return TrackParameters(**{k: self._values[k] for k in self._spec.parameters})
 
     def _key(self) -> tuple:
-        return (self.model, tuple(sorted((k, repr(v)) for k, v in self._values.items())))
+        return (type(self).make_stepper.__qualname__, self.model,
+                tuple(sorted((k, repr(v)) for k, v in self._values.items())))
 
     def _log_reduction_progress(self, state: dict) -> None:
         """Log one step of the model-order reduction (order, factorisations, time)."""
@@ -361,12 +367,25 @@ class TrackSlave(Fmi2Slave):
 
     @single_blas_thread
     def _build(self) -> tuple:
-        """Validate, build and convert the model; returns (stepper, info) (cached)."""
+        """Validate, build and convert the model; returns (stepper, info) (cached per
+        process: a deep copy of the stepper built first)."""
         key = self._key()
         if key in _MODEL_CACHE:
             _MODEL_CACHE.move_to_end(key)
             stepper, info = _MODEL_CACHE[key]
             return copy.deepcopy(stepper), dict(info)
+        stepper, info = self.make_stepper()
+        _MODEL_CACHE[key] = (copy.deepcopy(stepper), dict(info, cached=True))
+        while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.popitem(last=False)
+        return stepper, dict(info, cached=False)
+
+    def make_stepper(self) -> tuple:
+        """Validate the parameters, build the model and its stepper; returns (stepper,
+        info).  The stepper has ``try_step(inputs, h)`` (outputs, or None leaving the
+        state unchanged), ``outputs()``, ``n_states``, ``get_state()``, ``set_state()``;
+        info: n_dofs, n_states, system_s, state_space_s, modal_s, total_s, method,
+        error_estimate, reduced_model_cache, reduced_model_file."""
         t0 = time.perf_counter()
         params = self.track_parameter_values()
         params.require_viscous("a trackcore FMU")
@@ -396,10 +415,7 @@ class TrackSlave(Fmi2Slave):
                     modal_s=t2 - t1, total_s=t2 - t0, method=ss.info.get("method", "exact state space"),
                     error_estimate=ss.info.get("max_error_estimate"),
                     reduced_model_cache=ss.info.get("cache"), reduced_model_file=ss.info.get("cache_path"))
-        _MODEL_CACHE[key] = (copy.deepcopy(stepper), dict(info, cached=True))
-        while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
-            _MODEL_CACHE.popitem(last=False)
-        return stepper, dict(info, cached=False)
+        return stepper, info
 
     def _initialise(self) -> None:
         t0 = time.perf_counter()
@@ -455,7 +471,8 @@ class TrackSlave(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by ``step_size``; False (fmi2Discard, state unchanged, logged) for a
         step before initialisation, an invalid step size, a force that is not finite or
-        beyond +-WHEEL_FORCE_LIMIT, outputs that would not be finite, or any failure."""
+        beyond its bounds (a wheel force: +-WHEEL_FORCE_LIMIT), outputs that would not be
+        finite, or any failure."""
         try:
             stepper = self._stepper
             if stepper is None or self._refusal is not None:
@@ -465,9 +482,9 @@ class TrackSlave(Fmi2Slave):
                     return self._discard(f"communication step size must be positive and finite, got {step_size!r} s")
                 self._h = step_size
             u = self._inputs
-            for f in u:
-                if not -WHEEL_FORCE_LIMIT <= f <= WHEEL_FORCE_LIMIT:      # also False for NaN
-                    return self._refuse_force(current_time)
+            for f, (lo, hi, _) in zip(u, self._input_bounds):
+                if not lo <= f <= hi:                                     # also False for NaN
+                    return self._refuse_input(current_time)
             y = stepper.try_step(u, step_size)
             if y is None:
                 return self._discard(f"outputs at t={current_time + step_size!r} s (inputs {u!r}) would not be "
@@ -482,13 +499,13 @@ class TrackSlave(Fmi2Slave):
         self.log(f"{self.instance_name}: {why}; step rejected, state unchanged", Fmi2Status.discard)
         return False
 
-    def _refuse_force(self, t) -> bool:
-        for name, value in zip(self._input_names, self._inputs):
+    def _refuse_input(self, t) -> bool:
+        for name, value, (lo, hi, unit) in zip(self._input_names, self._inputs, self._input_bounds):
             if not math.isfinite(value):
-                return self._discard(f"{name}={value!r} N at t={t!r} s is not finite")
-            if abs(value) > WHEEL_FORCE_LIMIT:
-                return self._discard(f"{name}={value!r} N at t={t!r} s is beyond the physical bound "
-                                     f"+-{WHEEL_FORCE_LIMIT:g} N")
+                return self._discard(f"{name}={value!r} {unit} at t={t!r} s is not finite")
+            if not lo <= value <= hi:
+                bound = f"+-{hi:g} {unit}" if lo == -hi else f"[{lo:g}, {hi:g}] {unit}"
+                return self._discard(f"{name}={value!r} {unit} at t={t!r} s is beyond the physical bound {bound}")
         return self._discard(f"inputs {self._inputs!r} at t={t!r} s refused")
 
     # ------------------------------------------------------------------ FMU state
