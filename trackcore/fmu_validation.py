@@ -2,7 +2,9 @@
 the report that identifies each FMU's receptance from a time-domain fmpy run (periodic
 multisine, exact at its lines, zero-order-hold corrected; :mod:`trackcore.identification`)
 against the frequency-domain receptance of the full model and the analytical
-discrete-support solution, as PNG plots and ``README.md`` with the errors.
+discrete-support solution, as PNG plots and ``README.md`` with the errors.  A
+wheel-on-track FMU (input ``vehicle_force``) is instead run against the library's
+monolithic impact simulation with the same parameters (:func:`wheel_on_track_check`).
 
     check(fmu)                     # fmu: a BuiltFmu; fills fmu.validation, fmu.fmutool_ok
     report(built, Path("out/validation"))
@@ -29,7 +31,8 @@ from .fmu_host import simulate_fmu_held_input
 from .parameters import TrackParameters
 from .studies.common import PINNED_PINNED_BAND_HZ, new_figure, save_figure
 
-__all__ = ["BuiltFmu", "check", "identify", "report", "fmutool_executable"]
+__all__ = ["BuiltFmu", "check", "identify", "report", "fmutool_executable", "is_wheel_on_track",
+           "wheel_on_track_check"]
 
 
 @dataclass
@@ -191,6 +194,92 @@ def _report_case(fmu: BuiltFmu, options: dict, directory: Path) -> tuple[list[st
     return lines, verdict
 
 
+#: Pass criterion of a wheel-on-track FMU against the library's monolithic impact
+#: simulation with the same parameters: the largest difference of the contact force at
+#: the communication points and of the peak, relative to the peak.  The FMU steps the
+#: same wheel, contact and track with the same internal step, so only round-off (the
+#: sub-step h/n against the library's step) separates them.
+CRITERION_WHEEL_ON_TRACK = 1e-6
+
+
+def is_wheel_on_track(fmu_path) -> bool:
+    """Whether an FMU is a wheel-on-track FMU (input ``vehicle_force``, not a force-in FMU)."""
+    md = read_model_description(str(fmu_path))
+    return any(v.name.startswith("vehicle_force") and v.causality == "input" for v in md.modelVariables)
+
+
+def wheel_on_track_check(fmu: BuiltFmu, *, step_size: float = 1e-3, duration: float = 0.06, logger=None) -> dict:
+    """Run a wheel-on-track FMU with fmpy from static equilibrium with its defaults (the
+    vehicle force held at the static load, the built-in flat) and the library's
+    ``simulate_impact`` with the same wheel, contact, flat, speed, band and internal
+    step.  Returns times [s], the FMU's contact force and per-step maximum, the library's
+    contact force at the same times [N] (n_steps, n_contacts), both peaks [N], the
+    largest differences relative to the peak, run time [s] and steps."""
+    from .interaction import Vehicle, WheelFlat, simulate_impact
+
+    md = read_model_description(str(fmu.path))
+    var = {v.name: v for v in md.modelVariables}
+    inputs = [n for n, v in var.items() if n.startswith("vehicle_force") and v.causality == "input"]
+    sides = [n[len("vehicle_force"):] for n in inputs]
+    start = {n: float(var[n].start) for n in ("static_wheel_load", "speed", "irregularity_length",
+                                              "irregularity_position", "time_step", "reduction_f_max") if n in var}
+    n = round(duration / step_size)
+    t0 = time.perf_counter()
+    out = simulate_fmu_held_input(fmu.path, np.full((n, len(inputs)), start["static_wheel_load"]), step_size,
+                                  input_name=inputs, outputs=[f"contact_force{s}" for s in sides]
+                                  + [f"contact_force_max{s}" for s in sides], logger=logger)
+    seconds = time.perf_counter() - t0
+    ref = simulate_impact(fmu.model, vehicle=Vehicle(static_wheel_load=start["static_wheel_load"]),
+                          irregularity=WheelFlat(start["irregularity_length"], position=start["irregularity_position"]),
+                          speed=start["speed"], duration=n * step_size, time_step=start["time_step"],
+                          **({"f_max": start["reduction_f_max"]} if "reduction_f_max" in start else {}))
+    every = round(step_size / start["time_step"])
+    f_ref = ref.contact_force[every::every][:n]
+    peak = ref.peak_force()
+    nc = len(inputs)
+    force, force_max = out[:, :nc], out[:, nc:]
+    return dict(time=step_size * np.arange(1, n + 1), force=force, force_max=force_max, force_ref=f_ref,
+                ref_time=ref.time, ref_force=ref.contact_force, peak=float(force_max.max()), peak_ref=peak,
+                history_error=float(np.abs(force - f_ref).max() / peak),
+                peak_error=float(abs(force_max.max() - peak) / peak), run_s=seconds, steps=n, sides=sides)
+
+
+def _report_wheel_case(fmu: BuiltFmu, directory: Path) -> tuple[list[str], str]:
+    """Time-domain check of a wheel-on-track FMU against the library (PNG, Markdown lines, verdict)."""
+    logs = []
+    r = wheel_on_track_check(fmu, logger=lambda status, msg: logs.append(msg))
+    fig, ax = new_figure(1, 1, size=(8, 4.5))
+    a = ax[0, 0]
+    for i, side in enumerate(r["sides"]):
+        a.plot(1e3 * r["ref_time"], r["ref_force"][:, i] / 1e3, "C0-", lw=0.8,
+               label=f"library simulate_impact{side} (every internal step)")
+        a.plot(1e3 * r["time"], r["force"][:, i] / 1e3, "k.", ms=4, label=f"{fmu.name} contact_force{side} (fmpy)")
+        a.plot(1e3 * r["time"], r["force_max"][:, i] / 1e3, "r_", ms=6, label=f"contact_force_max{side}")
+    a.set_xlabel("time [ms]")
+    a.set_ylabel("contact force [kN]")
+    a.grid(True, alpha=0.3)
+    a.legend(fontsize=7)
+    a.set_title(f"{fmu.name}: 50 mm flat at 100 km/h, vehicle force held at the static load, h = 1 ms", fontsize=9)
+    png = save_figure(fig, directory / f"{fmu.name}_impact.png")
+    worst = max(r["history_error"], r["peak_error"])
+    verdict = "PASS" if worst <= CRITERION_WHEEL_ON_TRACK else "FAIL"
+    lines = [f"## {fmu.name} (`{fmu.model}`), defaults", "", f"![{fmu.name}]({png.name})", "",
+             f"Run: {r['steps']} communication steps of 1 ms in {r['run_s']:.2f} s (fmpy, including "
+             f"initialisation); vehicle force held at the static load on "
+             + ", ".join(f"vehicle_force{s}" for s in r["sides"]) + ".", ""]
+    init = [m for m in logs if "built model" in m or "cache" in m]
+    if init:
+        lines += [f"Initialisation log: `{init[0]}`", ""]
+    lines += [f"**Verdict: {verdict}** -- criterion: the contact force at the communication points and the peak "
+              f"(`contact_force_max`) within {CRITERION_WHEEL_ON_TRACK:g} of the peak of the library's monolithic "
+              f"`simulate_impact` with the same parameters; measured {r['history_error']:.2e} (history) and "
+              f"{r['peak_error']:.2e} (peak {r['peak'] / 1e3:.2f} kN against {r['peak_ref'] / 1e3:.2f} kN).", "",
+              "A receptance identification does not apply to a force-to-contact FMU; the coupling accuracy with a "
+              "vehicle outside (quarter car at 1 ms) is tested in `tests/fmu/test_wheel_on_track_fmu.py` and "
+              "given in README.", ""]
+    return lines, verdict
+
+
 #: Extra parameter sets shown in the validation report, per FMU (the defaults always).
 REPORT_CASES = {
     "FE2DTrack": [{"ends": "absorbing", "elements_per_span": 12}],
@@ -222,6 +311,14 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
             sections += [f"## {fmu.name}", "", f"fmpy validation failed: {fmu.validation}", ""]
             verdicts.append((fmu.name, "defaults", "FAIL (fmpy validation)"))
             continue
+        if is_wheel_on_track(fmu.path):
+            say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: running {fmu.name} against the "
+                f"library ...")
+            case_lines, verdict = _report_wheel_case(fmu, directory)
+            sections += case_lines
+            verdicts.append((fmu.name, "defaults", verdict))
+            say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: {fmu.name} {verdict}")
+            continue
         for options in [{}] + REPORT_CASES.get(fmu.name, []):
             label = ", ".join(f"{k}={v}" for k, v in options.items()) or "defaults"
             say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: identifying {fmu.name} ({label}) ...")
@@ -229,8 +326,9 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
             sections += case_lines
             verdicts.append((fmu.name, label, verdict))
             say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: {fmu.name} ({label}) {verdict}")
-    lines += ["| FMU | parameters | verdict (max error vs its full model <= "
-              f"{100 * CRITERION_FULL_MODEL:g} %) |", "|---|---|---|"]
+    lines += ["| FMU | parameters | verdict (force-in: max error vs its full model <= "
+              f"{100 * CRITERION_FULL_MODEL:g} %; wheel on track: vs the library's impact simulation <= "
+              f"{CRITERION_WHEEL_ON_TRACK:g} of the peak) |", "|---|---|---|"]
     lines += [f"| {name} | {label} | {verdict} |" for name, label, verdict in verdicts] + [""]
     lines += sections
     path = directory / "README.md"

@@ -36,29 +36,31 @@ def bad_start_value(fmu_path: str, name: str, value) -> dict:
     return dict(failed=failed, status=status, messages=messages, freed=True)
 
 
-def non_finite_force(fmu_path: str, bad_value: float, step_size: float = 1e-4) -> dict:
-    """Steps with a valid force, one with ``bad_value``, then valid again; compared with an
-    uninterrupted run with the same valid forces."""
+def non_finite_force(fmu_path: str, bad_value: float, step_size: float = 1e-4, *, input_name: str = "wheel_force",
+                     outputs=("rail_displacement", "rail_velocity"), mean: float = 0.0, scale: float = 1e5) -> dict:
+    """Steps with a valid input (``mean`` + ``scale`` x normal), one with ``bad_value``
+    on ``input_name``, then valid again; compared with an uninterrupted run with the same
+    valid inputs."""
     from fmpy.fmi1 import FMICallException
 
     rng = np.random.default_rng(1)
-    force = 1e5 * rng.standard_normal(60)
+    force = mean + scale * rng.standard_normal(60)
     messages = []
     with _session(fmu_path, messages, "reference") as ref:
         ref.initialise()
-        y_ref = ref.run(force, step_size)
+        y_ref = ref.run(force, step_size, input_name=input_name, outputs=outputs)
     with _session(fmu_path, messages := [], "faulty") as s:
         s.initialise()
-        y1 = s.run(force[:30], step_size)
-        before = s.get(["rail_displacement", "rail_velocity"])
-        s.set({"wheel_force": bad_value})
+        y1 = s.run(force[:30], step_size, input_name=input_name, outputs=outputs)
+        before = s.get(list(outputs))
+        s.set({input_name: bad_value})
         status = None
         try:
             s.fmu.doStep(s.time, step_size)
         except FMICallException as exc:
             status = exc.status
-        after = s.get(["rail_displacement", "rail_velocity"])
-        y2 = s.run(force[30:], step_size)
+        after = s.get(list(outputs))
+        y2 = s.run(force[30:], step_size, input_name=input_name, outputs=outputs)
     return dict(status=status, messages=messages, before=before, after=after,
                 y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
 
@@ -223,7 +225,7 @@ def hostile_sequence(fmu_path: str, sequence: str) -> dict:
     s = _session(fmu_path, messages, "hostile")
     call = _recording(s)
     fmu, vr = s.fmu, s.vr
-    inputs = [n for n, v in s.variables.items() if v.causality == "input"]
+    inputs = [n for n, v in s.variables.items() if v.causality == "input" and v.unit == "N"]   # the forces
     outputs = [n for n, v in s.variables.items() if v.causality == "output"]
     try:
         if sequence.startswith("invalid_parameter"):
@@ -312,3 +314,42 @@ def simulate_with_nan(fmu_path: str, n_rows: int = 501, nan_row: int = 250, step
     except Exception as exc:
         raised, rows, last_time = f"{type(exc).__name__}: {exc}", 0, None
     return dict(rows=rows, last_time=last_time, raised=raised, n_rows=n_rows)
+
+
+def wheel_fmus_in_one_process(paths: dict, start_values: dict, steps: int = 60, step_size: float = 1e-3) -> dict:
+    """Instantiate every FMU in ``paths`` (label -> path: wheel-on-track FMUs, input
+    ``vehicle_force``, or force-in FMUs, input ``wheel_force``) in this one process, step
+    them interleaved with a static load of 100 kN, then each alone; report the first
+    output of each after every step."""
+    messages = []
+
+    def io(s):
+        name = "vehicle_force" if "vehicle_force" in s.vr else "wheel_force"
+        out = "contact_force_max" if "contact_force_max" in s.vr else "rail_displacement"
+        return s.vr[name], s.vr[out]
+
+    sessions = {k: _session(p, messages, k) for k, p in paths.items()}
+    together = {k: [] for k in sessions}
+    try:
+        for k, s in sessions.items():
+            s.initialise(start_values.get(k))
+        for i in range(steps):
+            for k, s in sessions.items():
+                vr_in, vr_out = io(s)
+                s.fmu.setReal([vr_in], [1e5])
+                s.fmu.doStep(i * step_size, step_size)
+                together[k].append(s.fmu.getReal([vr_out])[0])
+    finally:
+        for s in sessions.values():
+            s.close()
+    alone = {}
+    for k, p in paths.items():
+        with _session(p, messages, k) as s:
+            s.initialise(start_values.get(k))
+            vr_in, vr_out = io(s)
+            alone[k] = []
+            for i in range(steps):
+                s.fmu.setReal([vr_in], [1e5])
+                s.fmu.doStep(i * step_size, step_size)
+                alone[k].append(s.fmu.getReal([vr_out])[0])
+    return dict(together=together, alone=alone, messages=messages)

@@ -161,7 +161,7 @@ class TrackSlave(Fmi2Slave):
         # (lower, upper, unit) of every input: beyond them (or NaN) a step is refused
         self._input_bounds = [(v.min, v.max, v.unit or "") for v in variables if v.causality == "input"]
         self._output_names = tuple(v.name for v in variables if v.causality == "output")
-        self._inputs = [0.0] * len(self._input_names)
+        self._inputs = [float(v.start) for v in variables if v.causality == "input"]
         self._outputs = [0.0] * len(self._output_names)
         self._values: dict[str, object] = {}
         self._types: dict[str, type] = {}
