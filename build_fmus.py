@@ -61,6 +61,14 @@ initialisation) log an error and return fmi2OK, the value ignored.  Default expe
 force costs sinc(f h) (-1.6 %) and a half-step delay (18 deg) at 2 kHz; use 1e-5 s where
 the phase at high frequency matters.
 
+Wheel-on-track FMUs (WheelOn*Track.fmu): the wheel (wheelset on the 3D models), its
+Hertz contact and an irregularity integrated with the track inside the FMU (internal
+step time_step, 1e-5 s); input vehicle_force [N, positive down, the static load
+included, held over the step] and irregularity [m, its value at the end of the step];
+outputs contact_force (and its maximum and minimum over the last step), wheel and rail
+displacement [m, positive down] and velocity [m/s]; default communication step 1e-3 s.
+The vehicle's primary suspension stays with the master.
+
 The binary contains no Python interpreter: pythonfmu runs the model in the Python of
 the process that loads the FMU.  The host needs CPython >= 3.10 with numpy and scipy
 (resources/requirements.txt; `pythonfmu deploy -f X.fmu` pip-installs them); the

@@ -21,7 +21,6 @@ step 1e-6 s).  Speed is measured here, never asserted in tests.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 import time
@@ -31,7 +30,14 @@ import numpy as np
 
 from trackcore.fmi.variables import REDUCTION_DEFAULTS
 from trackcore.fmu_host import FmuSession
-from trackcore.interaction import HertzContact, Vehicle, WheelFlat, build_track, simulate_impact, static_compression
+from trackcore.interaction import (
+    HertzContact,
+    Vehicle,
+    WheelFlat,
+    build_track,
+    simulate_impact,
+    static_compression,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 STEPS = (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 3e-5, 4e-5, 5e-5, 7e-5, 1e-4, 2e-4)
@@ -41,13 +47,13 @@ TAIL = 0.02                 # [s] the last part of the run, checked for chatter
 SETTLE = 0.3                # [s] the track under the held static load before the wheel is put on
 
 
-def _fmu(path: str | None) -> str:
-    if path:
-        return path
+def built_fmu(name: str) -> str:
+    """Path of FMU ``name`` (slave class, e.g. 'FE2DTrack') built by build_fmus.py into a
+    temporary folder."""
     sys.path.insert(0, str(ROOT / "tests" / "fmu"))
     from fmu_helpers import load_build_fmus
 
-    (built,) = load_build_fmus().build(Path(tempfile.mkdtemp(prefix="force_in_fmu_")), ["FE2DTrack"])
+    (built,) = load_build_fmus().build(Path(tempfile.mkdtemp(prefix="trackcore_fmu_")), [name])
     return str(built.path)
 
 
@@ -92,7 +98,7 @@ def main(argv=None) -> int:
     p.add_argument("--speed", type=float, default=100 / 3.6, help="speed [m/s] (default 100 km/h)")
     args = p.parse_args(argv)
     flat = WheelFlat(0.05, position=LEAD_IN * args.speed)
-    path = _fmu(args.fmu)
+    path = args.fmu or built_fmu("FE2DTrack")
     track = build_track("fe2d", f_max=REDUCTION_DEFAULTS["reduction_f_max"],
                         tolerance=REDUCTION_DEFAULTS["reduction_tolerance"], reduction="krylov")
     ref = simulate_impact("fe2d", track=track, irregularity=flat, speed=args.speed, time_step=1e-6,

@@ -9,8 +9,10 @@ accuracy, with the ratio.
 The accuracy tables (``--accuracy``, ~15 minutes): the peak force against the
 reduction band (and the FMUs' own 2 kHz reduction) and the time step, the reduced against the full FE model (Models 2-4),
 and the linear limit against the analytical receptance.  Speed is measured here, never
-asserted in tests.  Rows are :class:`Case` entries: a wheel-on-track FMU row is one more
-entry of :func:`timing_cases`.
+asserted in tests.  Rows are :class:`Case` entries; the wheel-on-track FMU row runs
+WheelOnFE2DTrack.fmu (built here) with fmpy at a 1 ms communication step (its internal
+step is the library's 1e-5 s; "build" is its initialisation, "step" the communication
+step).
 """
 from __future__ import annotations
 
@@ -63,6 +65,30 @@ def _full(model: str, step: float) -> Callable[[], dict]:
     return run
 
 
+def _wheel_on_track_fmu(name: str, step: float = 1e-3) -> Callable[[], dict]:
+    """The wheel-on-track FMU ``name`` through fmpy at communication step ``step`` [s],
+    the vehicle force held at the static load: build_s is its initialisation (the
+    reduced model from the disk cache), run_s the 0.1 s run."""
+    def run():
+        from force_in_contact_benchmark import built_fmu
+
+        from trackcore.fmu_host import FmuSession
+
+        path = built_fmu(name)
+        with FmuSession(path) as s:
+            t0 = time.perf_counter()
+            s.initialise()
+            build = time.perf_counter() - t0
+            states = s.fmu.getInteger([s.vr["n_states"]])[0]
+            t0 = time.perf_counter()
+            y = s.run(np.full(round(DURATION / step), Vehicle().static_wheel_load), step, input_name="vehicle_force",
+                      outputs=("contact_force_max",))
+            run_s = time.perf_counter() - t0
+        return dict(run_s=run_s, build_s=build, states=int(states), peak_n=float(y.max()), step_s=step,
+                    cache="-")
+    return run
+
+
 def newmark_reference() -> float:
     """Peak force [N] of Model 2 (flat at 100 km/h) on the full FE model: Richardson
     extrapolation of Newmark at 1e-6 and 5e-7 s."""
@@ -94,7 +120,8 @@ def timing_cases(full_step: float) -> list[Case]:
             Case("Model 3 fe3d_rigid_sleeper reduced", _reduced("fe3d_rigid_sleeper")),
             Case("Model 4 fe3d_flexible_sleeper reduced", _reduced("fe3d_flexible_sleeper")),
             Case("Model 5 fe3d_ballast reduced (2 kHz)", _reduced("fe3d_ballast", 2000.0)),
-            Case("Model 2 fe2d full FE, Newmark", _full("fe2d", full_step))]
+            Case("Model 2 fe2d full FE, Newmark", _full("fe2d", full_step)),
+            Case("WheelOnFE2DTrack.fmu, fmpy, h = 1e-3 s", _wheel_on_track_fmu("WheelOnFE2DTrack"))]
 
 
 def timing_table() -> None:

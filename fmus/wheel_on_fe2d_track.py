@@ -1,9 +1,8 @@
-"""WheelOnFE2DTrack.fmu -- a wheel on Model 2 of Shih et al. (2017), the 2D FE half track, reduced to a passive state-space model at initialisation.
+"""WheelOnFE2DTrack.fmu -- a wheel, its Hertz contact and an irregularity on Model 2, the
+2D FE half track (reduced at initialisation), integrated together inside.
 
-A wheel on this track, with its Hertz contact and a built-in irregularity, integrated
-together inside the FMU (the stiff contact is solved here, in internal steps of at most
-``time_step``).  Input ``vehicle_force`` [N, positive down, the static load included] and ``irregularity`` [m]; outputs ``contact_force`` [N], ``wheel_displacement`` [m], ``wheel_velocity`` [m/s], ``rail_displacement`` [m], ``rail_velocity`` [m/s].  All behaviour is in
-``trackcore.fmi.WheelOnTrackSlave``; built by ``build_fmus.py``.
+The stiff contact is solved here; a vehicle couples through ``vehicle_force`` [N, down,
+the static load included]. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 """
 import importlib
 
@@ -12,5 +11,7 @@ fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
 class WheelOnFE2DTrack(fmi.WheelOnTrackSlave):
-    description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 2 (Shih et al., ICSV24 2017), the 2D FE half track reduced to a passive state-space model; monolithic, implicit in the contact.")
+    description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 2 (Shih et al., "
+                   "ICSV24 2017), the 2D FE half track reduced to a passive state-space model; "
+                   "monolithic, implicit in the contact.")
     model = "fe2d"

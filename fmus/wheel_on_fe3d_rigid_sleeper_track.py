@@ -1,9 +1,8 @@
-"""WheelOnFE3DRigidSleeperTrack.fmu -- a wheelset on Model 3 of Shih et al. (2017), the 3D FE full track on rigid sleepers, reduced at initialisation.
+"""WheelOnFE3DRigidSleeperTrack.fmu -- a rigid wheelset with a Hertz contact on each rail
+of Model 3, the 3D FE track on rigid sleepers.
 
-A wheel on this track, with its Hertz contact and a built-in irregularity, integrated
-together inside the FMU (the stiff contact is solved here, in internal steps of at most
-``time_step``).  Inputs ``vehicle_force_left/right`` [N, positive down, the static load included] and ``irregularity_left/right`` [m]; outputs per rail with ``_left`` / ``_right``: contact force, wheel and rail displacement and velocity.  All behaviour is in
-``trackcore.fmi.WheelOnTrackSlave``; built by ``build_fmus.py``.
+Inputs and outputs per rail (``_left``, ``_right``); the track is reduced at
+initialisation. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 """
 import importlib
 
@@ -12,5 +11,7 @@ fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
 class WheelOnFE3DRigidSleeperTrack(fmi.WheelOnTrackSlave):
-    description = ("Rigid wheelset (two Hertz contacts) and irregularity on Model 3 (Shih et al., ICSV24 2017), the 3D FE full track on rigid sleepers reduced to a passive state-space model; monolithic, implicit in the contacts.")
+    description = ("Rigid wheelset (two Hertz contacts) and irregularity on Model 3 (Shih et al., ICSV24 "
+                   "2017), the 3D FE full track on rigid sleepers reduced to a passive state-space "
+                   "model; monolithic, implicit in the contacts.")
     model = "fe3d_rigid_sleeper"

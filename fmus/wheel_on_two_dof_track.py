@@ -1,9 +1,8 @@
-"""WheelOnTwoDofTrack.fmu -- a wheel on Model 1 of Shih et al. (2017), the 2-dof co-running track.
+"""WheelOnTwoDofTrack.fmu -- a wheel (half wheelset), its Hertz contact and an irregularity
+on Model 1, the 2-dof co-running track, integrated together inside the FMU.
 
-A wheel on this track, with its Hertz contact and a built-in irregularity, integrated
-together inside the FMU (the stiff contact is solved here, in internal steps of at most
-``time_step``).  Input ``vehicle_force`` [N, positive down, the static load included] and ``irregularity`` [m]; outputs ``contact_force`` [N], ``wheel_displacement`` [m], ``wheel_velocity`` [m/s], ``rail_displacement`` [m], ``rail_velocity`` [m/s].  All behaviour is in
-``trackcore.fmi.WheelOnTrackSlave``; built by ``build_fmus.py``.
+Input ``vehicle_force`` [N, down, the static load included]; outputs contact force,
+wheel and rail motion. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 """
 import importlib
 
@@ -12,5 +11,6 @@ fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
 class WheelOnTwoDofTrack(fmi.WheelOnTrackSlave):
-    description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 1 (Shih et al., ICSV24 2017), the 2-dof co-running half track; monolithic, implicit in the contact.")
+    description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 1 (Shih et al., "
+                   "ICSV24 2017), the 2-dof co-running half track; monolithic, implicit in the contact.")
     model = "two_dof"

@@ -106,22 +106,33 @@ def change_fixed_parameter(fmu_path: str, name: str, value: float) -> dict:
     return dict(status=status, messages=messages, value_after=after, step_status=step_status)
 
 
+def _first_force_and_outputs(s):
+    """(first force input, first two outputs) of a session's FMU: wheel_force and the rail
+    displacement and velocity of a force-in FMU; vehicle_force, contact_force and
+    contact_force_max of a wheel-on-track FMU."""
+    force = next(n for n, v in s.variables.items() if v.causality == "input" and v.unit == "N")
+    outputs = [n for n, v in s.variables.items() if v.causality == "output"][:2]
+    return force, outputs
+
+
 def fmus_in_one_process(paths: dict, start_values: dict | None = None, steps: int = 400,
                         step_size: float = 1e-4) -> dict:
     """Instantiate every FMU in ``paths`` (label -> path) in this one process, step them
-    interleaved with the same force, then each alone again; report outputs and which
-    bundled trackcore packages got loaded from where."""
+    interleaved with the same force on the first force input, then each alone again;
+    report the first two outputs and which bundled trackcore packages got loaded from
+    where."""
     start_values = start_values or {}
     rng = np.random.default_rng(7)
     force = 5e4 * (1 + rng.standard_normal(steps))
     messages = []
     sessions = {k: _session(p, messages, k) for k, p in paths.items()}
+    names = {k: _first_force_and_outputs(s) for k, s in sessions.items()}
     try:
         for k, s in sessions.items():
             s.initialise(start_values.get(k))
         together = {k: [] for k in sessions}
-        vr_in = {k: s.vr["wheel_force"] for k, s in sessions.items()}
-        vr_out = {k: [s.vr["rail_displacement"], s.vr["rail_velocity"]] for k, s in sessions.items()}
+        vr_in = {k: s.vr[names[k][0]] for k, s in sessions.items()}
+        vr_out = {k: [s.vr[o] for o in names[k][1]] for k, s in sessions.items()}
         for i, u in enumerate(force):
             for k, s in sessions.items():
                 s.fmu.setReal([vr_in[k]], [u])
@@ -134,7 +145,7 @@ def fmus_in_one_process(paths: dict, start_values: dict | None = None, steps: in
     for k, p in paths.items():
         with _session(p, messages, k) as s:
             s.initialise(start_values.get(k))
-            alone[k] = s.run(force, step_size).tolist()
+            alone[k] = s.run(force, step_size, input_name=names[k][0], outputs=names[k][1]).tolist()
     bundles = {m: getattr(sys.modules[m], "__file__", None) for m in sys.modules
                if m.startswith("trackcore_") and "." not in m}
     return dict(together=together, alone=alone, bundles=bundles, messages=messages)
@@ -315,41 +326,3 @@ def simulate_with_nan(fmu_path: str, n_rows: int = 501, nan_row: int = 250, step
         raised, rows, last_time = f"{type(exc).__name__}: {exc}", 0, None
     return dict(rows=rows, last_time=last_time, raised=raised, n_rows=n_rows)
 
-
-def wheel_fmus_in_one_process(paths: dict, start_values: dict, steps: int = 60, step_size: float = 1e-3) -> dict:
-    """Instantiate every FMU in ``paths`` (label -> path: wheel-on-track FMUs, input
-    ``vehicle_force``, or force-in FMUs, input ``wheel_force``) in this one process, step
-    them interleaved with a static load of 100 kN, then each alone; report the first
-    output of each after every step."""
-    messages = []
-
-    def io(s):
-        name = "vehicle_force" if "vehicle_force" in s.vr else "wheel_force"
-        out = "contact_force_max" if "contact_force_max" in s.vr else "rail_displacement"
-        return s.vr[name], s.vr[out]
-
-    sessions = {k: _session(p, messages, k) for k, p in paths.items()}
-    together = {k: [] for k in sessions}
-    try:
-        for k, s in sessions.items():
-            s.initialise(start_values.get(k))
-        for i in range(steps):
-            for k, s in sessions.items():
-                vr_in, vr_out = io(s)
-                s.fmu.setReal([vr_in], [1e5])
-                s.fmu.doStep(i * step_size, step_size)
-                together[k].append(s.fmu.getReal([vr_out])[0])
-    finally:
-        for s in sessions.values():
-            s.close()
-    alone = {}
-    for k, p in paths.items():
-        with _session(p, messages, k) as s:
-            s.initialise(start_values.get(k))
-            vr_in, vr_out = io(s)
-            alone[k] = []
-            for i in range(steps):
-                s.fmu.setReal([vr_in], [1e5])
-                s.fmu.doStep(i * step_size, step_size)
-                alone[k].append(s.fmu.getReal([vr_out])[0])
-    return dict(together=together, alone=alone, messages=messages)

@@ -17,7 +17,12 @@ import pytest
 import scipy.linalg as sla
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from fmu_children import bad_start_value, hostile_sequence, non_finite_force, wheel_fmus_in_one_process
+from fmu_children import (
+    bad_start_value,
+    fmus_in_one_process,
+    hostile_sequence,
+    non_finite_force,
+)
 from fmu_helpers import assert_fmutool_check_passes, run_in_child
 
 from trackcore.fmu_host import FmuSession
@@ -64,7 +69,7 @@ def quarter_car_cosimulation(fmu_path, h: float, duration: float, start_values=N
         zw, vw = s.get(["wheel_displacement", "wheel_velocity"])
         x = np.array([zw + W / PRIMARY_STIFFNESS, 0.0])        # at rest, spring carrying W
         peak = 0.0
-        for k in range(int(round(duration / h))):
+        for k in range(round(duration / h)):
             force = PRIMARY_STIFFNESS * (x[0] - zw) + PRIMARY_DAMPING * (x[1] - vw)
             s.fmu.setReal([vr_in], [force])
             s.fmu.doStep(k * h, h)
@@ -302,7 +307,7 @@ def test_hostile_sequences_are_survived(fmus, sequence):
     assert r["second_instance"] == normal["second_instance"]
     # 20 steps of 0.1 ms: the static load until the flat (at 0.05 m) arrives after 1.8 ms
     assert np.allclose(r["second_instance"][:15], W, rtol=1e-9) and max(r["second_instance"]) != W
-    calls = dict((c[0], c[1]) for c in r["calls"])
+    calls = {c[0]: c[1] for c in r["calls"]}
     if sequence == "garbage_states":
         assert calls["doStep"] == FMI_DISCARD
     elif sequence == "huge_force":
@@ -317,10 +322,12 @@ def test_hostile_sequences_are_survived(fmus, sequence):
 @pytest.mark.slow
 def test_several_instances_in_one_process(fmus):
     """Two wheel-on-track instances with different speeds and a force-in FMU, stepped
-    interleaved in one process: each gives exactly its trajectory alone."""
+    interleaved in one process (a random force around 50 kN, the wheel leaving the rail
+    at times): each gives exactly its trajectory alone."""
     paths = {"wheel_100": fmus["WheelOnTwoDofTrack"], "wheel_50": fmus["WheelOnTwoDofTrack"],
              "force_in": fmus["TwoDofTrack"]}
-    r = run_in_child(wheel_fmus_in_one_process, paths, {"wheel_50": {"speed": 50 / 3.6}})
+    r = run_in_child(fmus_in_one_process, paths, {"wheel_50": {"speed": 50 / 3.6}}, steps=100, step_size=1e-3)
     for k in paths:
-        assert r["together"][k] == r["alone"][k], k
-    assert r["together"]["wheel_100"] != r["together"]["wheel_50"]
+        np.testing.assert_array_equal(np.array(r["together"][k]), np.array(r["alone"][k]))
+    assert not np.allclose(r["alone"]["wheel_100"], r["alone"]["wheel_50"])
+    assert len(r["bundles"]) == 1

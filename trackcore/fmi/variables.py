@@ -13,6 +13,11 @@ velocities [m/s], under each load), the track parameters (fixed; units, min/max 
 parameter validation, Table 1 start values), the model options (fixed), for a reduced
 model ``reduction_f_max`` [Hz] and ``reduction_tolerance``, and the calculated parameter
 ``n_states``.
+
+A wheel-on-track FMU (:func:`wheel_on_track_variables`) has the inputs ``vehicle_force``
+[N] and ``irregularity`` [m], the outputs :data:`WHEEL_OUTPUTS` (per contact), the
+interaction parameters (speed, internal step, the built-in irregularity, wheel and
+contact) and then the track's parameters as above.
 """
 from __future__ import annotations
 
