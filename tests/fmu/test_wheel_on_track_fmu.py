@@ -58,26 +58,30 @@ def _sprung_mass_step(h):
 
 def quarter_car_cosimulation(fmu_path, h: float, duration: float, start_values=None) -> dict:
     """fmpy co-simulation of the quarter car on a wheel-on-track FMU at communication step
-    h [s] (Gauss-Seidel: the suspension force from the outputs at t_k, held over the step
-    by the FMU; then the sprung mass over the step with the FMU's new wheel motion).
-    Returns the peak contact force over the run (the FMU's ``contact_force_max``) [N]."""
+    h [s], one sprung mass per wheel (a wheelset: left and right, as the library's
+    vehicle).  Gauss-Seidel: the suspension force from the outputs at t_k, held over the
+    step by the FMU; then the sprung mass over the step with the FMU's new wheel motion.
+    Returns the peak contact force over the run and wheels (``contact_force_max``) [N]."""
     phi, g0, g1 = _sprung_mass_step(h)
     with FmuSession(fmu_path) as s:
         s.initialise(start_values)
-        names = ["contact_force_max", "wheel_displacement", "wheel_velocity"]
-        vr_in, vr_out = s.vr["vehicle_force"], [s.vr[n] for n in names]
-        zw, vw = s.get(["wheel_displacement", "wheel_velocity"])
-        x = np.array([zw + W / PRIMARY_STIFFNESS, 0.0])        # at rest, spring carrying W
+        sides = [n[len("vehicle_force"):] for n in s.vr if n.startswith("vehicle_force")]
+        vr_in = [s.vr["vehicle_force" + side] for side in sides]
+        vr_out = [[s.vr[n + side] for n in ("contact_force_max", "wheel_displacement", "wheel_velocity")]
+                  for side in sides]
+        wheel = [s.fmu.getReal(vr[1:]) for vr in vr_out]                       # (z_w, v_w) per wheel
+        x = [np.array([zw + W / PRIMARY_STIFFNESS, 0.0]) for zw, _ in wheel]  # at rest, spring carrying W
         peak = 0.0
         for k in range(round(duration / h)):
-            force = PRIMARY_STIFFNESS * (x[0] - zw) + PRIMARY_DAMPING * (x[1] - vw)
-            s.fmu.setReal([vr_in], [force])
+            force = [PRIMARY_STIFFNESS * (xs[0] - zw) + PRIMARY_DAMPING * (xs[1] - vw) for xs, (zw, vw) in zip(x, wheel)]
+            s.fmu.setReal(vr_in, force)
             s.fmu.doStep(k * h, h)
-            f_max, zw1, vw1 = s.fmu.getReal(vr_out)
-            u0, u1 = np.array([zw, vw, W]), np.array([zw1, vw1, W])
-            x = phi @ x + g0 @ u0 + g1 @ (u1 - u0)
-            zw, vw = zw1, vw1
-            peak = max(peak, f_max)
+            for i, vr in enumerate(vr_out):
+                f_max, zw1, vw1 = s.fmu.getReal(vr)
+                u0, u1 = np.array([*wheel[i], W]), np.array([zw1, vw1, W])
+                x[i] = phi @ x[i] + g0 @ u0 + g1 @ (u1 - u0)
+                wheel[i] = (zw1, vw1)
+                peak = max(peak, f_max)
     return dict(peak=peak)
 
 
@@ -177,15 +181,20 @@ def test_irregularity_input_equals_the_built_in_one(fmus):
     assert ref.peak_force() > 2 * W
 
 
-@pytest.mark.parametrize("name,model", [("WheelOnTwoDofTrack", "two_dof"),
-                                        pytest.param("WheelOnFE2DTrack", "fe2d", marks=pytest.mark.slow)])
-def test_quarter_car_cosimulation_at_1ms_matches_the_monolithic_peak(fmus, name, model):
-    """Quarter car (sprung mass on the primary suspension, integrated outside) coupled to
-    the wheel-on-track FMU at h = 1e-3 s, 50 mm flat at 100 km/h: the peak contact force
-    is within 1 % of the monolithic solution (library, the same suspension and sprung
-    mass inside; internal step 1e-5 s)."""
-    ref = _monolithic_quarter_car(model).peak_force()
-    got = quarter_car_cosimulation(fmus[name], 1e-3, 0.1)["peak"]
+@pytest.mark.parametrize("name,model,start", [
+    ("WheelOnTwoDofTrack", "two_dof", {}),
+    pytest.param("WheelOnFE2DTrack", "fe2d", {}, marks=pytest.mark.slow),
+    pytest.param("WheelOnFE3DFlexibleSleeperTrack", "fe3d_flexible_sleeper", {"reduction_f_max": 2000.0},
+                 marks=pytest.mark.slow)])
+def test_quarter_car_cosimulation_at_1ms_matches_the_monolithic_peak(fmus, name, model, start):
+    """Quarter car (sprung mass on the primary suspension, integrated outside; one per
+    wheel of a wheelset) coupled to the wheel-on-track FMU at h = 1e-3 s, 50 mm flat at
+    100 km/h: the peak contact force is within 1 % of the monolithic solution (library,
+    the same suspension and sprung mass inside; internal step 1e-5 s; Model 4 on a 2 kHz
+    band, both sides alike)."""
+    kw = {"f_max": start["reduction_f_max"]} if start else {}
+    ref = _monolithic_quarter_car(model, **kw).peak_force()
+    got = quarter_car_cosimulation(fmus[name], 1e-3, 0.1, start)["peak"]
     assert abs(got / ref - 1) < 0.01, (got, ref)
     assert ref > 2 * W
 
