@@ -241,7 +241,8 @@ def wheel_on_track_check(fmu: BuiltFmu, *, step_size: float = 1e-3, duration: fl
     return dict(time=step_size * np.arange(1, n + 1), force=force, force_max=force_max, force_ref=f_ref,
                 ref_time=ref.time, ref_force=ref.contact_force, peak=float(force_max.max()), peak_ref=peak,
                 history_error=float(np.abs(force - f_ref).max() / peak),
-                peak_error=float(abs(force_max.max() - peak) / peak), run_s=seconds, steps=n, sides=sides)
+                peak_error=float(abs(force_max.max() - peak) / peak), run_s=seconds, steps=n, sides=sides,
+                step=step_size)
 
 
 def _report_wheel_case(fmu: BuiltFmu, directory: Path) -> tuple[list[str], str]:
@@ -254,7 +255,8 @@ def _report_wheel_case(fmu: BuiltFmu, directory: Path) -> tuple[list[str], str]:
         a.plot(1e3 * r["ref_time"], r["ref_force"][:, i] / 1e3, "C0-", lw=0.8,
                label=f"library simulate_impact{side} (every internal step)")
         a.plot(1e3 * r["time"], r["force"][:, i] / 1e3, "k.", ms=4, label=f"{fmu.name} contact_force{side} (fmpy)")
-        a.plot(1e3 * r["time"], r["force_max"][:, i] / 1e3, "r_", ms=6, label=f"contact_force_max{side}")
+        a.hlines(r["force_max"][:, i] / 1e3, 1e3 * (r["time"] - r["step"]), 1e3 * r["time"], colors="r", lw=1.2,
+                 label=f"contact_force_max{side} (over each step)")
     a.set_xlabel("time [ms]")
     a.set_ylabel("contact force [kN]")
     a.grid(True, alpha=0.3)

@@ -200,21 +200,26 @@ def test_quarter_car_cosimulation_at_1ms_matches_the_monolithic_peak(fmus, name,
 
 
 @pytest.mark.slow
-def test_wheelset_on_model_4_matches_the_library(fmus):
-    """Model 4 (2 kHz band to keep the reduction short), flat on both wheels, vehicle
-    forces held at the static load, h = 1e-3 s: contact forces left and right match the
-    library's ``simulate_impact`` to 1e-6 of the peak; left and right equal (symmetric)."""
+@pytest.mark.parametrize("side", ["both", "left"])
+def test_wheelset_on_model_4_matches_the_library(fmus, side):
+    """Model 4 (2 kHz band to keep the reduction short), the flat on both wheels or on the
+    left one only (``irregularity_side``), vehicle forces held at the static load,
+    h = 1e-3 s: contact forces left and right match the library's ``simulate_impact``
+    (the same flat on the same wheels) to 1e-6 of the peak."""
     h, n = 1e-3, 40
-    opts = {"reduction_f_max": 2000.0}
+    opts = {"reduction_f_max": 2000.0, "irregularity_side": side}
     with FmuSession(fmus["WheelOnFE3DFlexibleSleeperTrack"]) as s:
         s.initialise(opts)
         y = s.run(np.full((n, 2), W), h, input_name=["vehicle_force_left", "vehicle_force_right"],
                   outputs=("contact_force_left", "contact_force_right", "contact_force_max_left"))
-    ref = simulate_impact("fe3d_flexible_sleeper", irregularity=FLAT, speed=SPEED, duration=n * h, f_max=2000.0)
+    flats = FLAT if side == "both" else [FLAT, None]
+    ref = simulate_impact("fe3d_flexible_sleeper", irregularity=flats, speed=SPEED, duration=n * h, f_max=2000.0)
     peak = ref.peak_force()
     np.testing.assert_allclose(y[:, :2], ref.contact_force[100::100], rtol=0, atol=1e-6 * peak)
     assert abs(y[:, 2].max() - ref.contact_force[:, 0].max()) <= 1e-6 * peak
     assert peak > 2 * W
+    if side == "left":                      # the right wheel feels the impact through the track and wheelset only
+        assert ref.contact_force[:, 1].max() < 0.8 * peak
 
 
 # ---------------------------------------------------------------------- FMU state

@@ -8,6 +8,9 @@ and a :class:`~trackcore.statespace.ZohStepper`; ``do_step`` advances it exactly
 communication step, refusing non-finite inputs, step sizes or results with fmi2Discard
 and the state unchanged; the FMU state (get/set/serialize) holds everything that
 determines the future trajectory.  The behaviour an importer sees is in README (FMUs).
+A subclass may declare other variables (:meth:`TrackSlave.declared_variables`) and
+build another stepper (:meth:`TrackSlave.make_stepper`): the wheel-on-track FMUs
+(:mod:`trackcore.fmi.wheel`) keep all the rest.
 
 No exception leaves a callback (pythonfmu turns one into fmi2Fatal, and its error path
 frees the Python objects of the instance while it still uses them: a second failing call

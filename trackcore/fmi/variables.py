@@ -31,7 +31,8 @@ from ..registry import ModelSpec, get_model
 __all__ = ["Variable", "UNITS", "REDUCTION_DEFAULTS", "model_variables", "output_names", "unit_definitions",
            "model_structure", "default_parameter_value", "wheel_on_track_variables", "wheel_output_names",
            "contact_suffixes", "IRREGULARITY_INPUT_LIMIT", "IRREGULARITY_PARAMETERS", "WHEEL_OUTPUTS",
-           "WHEEL_DEFAULTS", "WHEEL_IRREGULARITY_KINDS", "IRREGULARITY_INPUTS", "COMPUTED_WHEN_ZERO"]
+           "WHEEL_DEFAULTS", "WHEEL_IRREGULARITY_KINDS", "IRREGULARITY_INPUTS", "IRREGULARITY_SIDES",
+           "COMPUTED_WHEN_ZERO"]
 
 #: Units used by the FMUs: name -> exponents of the SI base units (kg, m, s).
 UNITS: dict[str, dict[str, int]] = {
@@ -219,6 +220,9 @@ WHEEL_IRREGULARITY_KINDS = ("none", "flat", "rounded_flat", "joint", "sine")
 #: 'trajectory', joint: 'profile').
 IRREGULARITY_INPUTS = ("default", "trajectory", "profile")
 
+#: Values of ``irregularity_side`` (wheelsets): the wheels the built-in irregularity is on.
+IRREGULARITY_SIDES = ("both", "left", "right")
+
 #: Start values of a wheel-on-track FMU's interaction parameters.
 WHEEL_DEFAULTS = {"speed": 100 / 3.6, "time_step": 1.0e-5, "reduction_f_max": 5000.0, "reduction_tolerance": 0.01}
 #: Vehicle and contact parameters whose library default is "None" (computed): 0 stands for it.
@@ -279,6 +283,9 @@ def wheel_on_track_variables(model: str | ModelSpec) -> list[Variable]:
                               unit or "rad", lo, hi))
     out.append(_parameter("irregularity_input", "default", "how a flat or joint enters the contact: "
                           + ", ".join(IRREGULARITY_INPUTS) + " (default: flats 'trajectory', joint 'profile')"))
+    if len(sides) == 2:
+        out.append(_parameter("irregularity_side", "both", "the wheel(s) carrying the built-in irregularity: "
+                              + ", ".join(IRREGULARITY_SIDES)))
     vehicle_names = [n for n in _vehicle.BOUNDS if not n.startswith(("primary_", "sprung_"))]
     if len(sides) == 1:
         vehicle_names.remove("wheelset_roll_inertia")

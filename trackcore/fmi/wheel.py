@@ -32,6 +32,7 @@ from .variables import (
     COMPUTED_WHEN_ZERO,
     IRREGULARITY_INPUTS,
     IRREGULARITY_PARAMETERS,
+    IRREGULARITY_SIDES,
     WHEEL_IRREGULARITY_KINDS,
     WHEEL_OUTPUTS,
     wheel_on_track_variables,
@@ -112,6 +113,9 @@ class WheelOnTrackSlave(TrackSlave):
         how = self._values["irregularity_input"]
         if how not in IRREGULARITY_INPUTS:
             raise ParameterError(f"irregularity_input must be one of {', '.join(IRREGULARITY_INPUTS)}, got {how!r}")
+        side = self._values.get("irregularity_side", "both")
+        if side not in IRREGULARITY_SIDES:
+            raise ParameterError(f"irregularity_side must be one of {', '.join(IRREGULARITY_SIDES)}, got {side!r}")
         if kind == "none":
             return None
         from ..interaction.irregularity import KINDS
@@ -121,9 +125,10 @@ class WheelOnTrackSlave(TrackSlave):
         if "input" in names and how != "default":
             values["input"] = how
         try:
-            return make_irregularity(kind, values, wheel_radius=wheel_radius)
+            irregularity = make_irregularity(kind, values, wheel_radius=wheel_radius)
         except ParameterError as exc:
             raise ParameterError(f"irregularity_kind={kind!r}: {exc} (FMU parameter irregularity_<name>)") from None
+        return {"both": irregularity, "left": [irregularity, None], "right": [None, irregularity]}[side]
 
     def make_stepper(self) -> tuple:
         """Track (:func:`~trackcore.interaction.build_track`), wheel, contact and
