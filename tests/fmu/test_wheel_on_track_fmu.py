@@ -143,18 +143,23 @@ def test_static_equilibrium_at_the_start(fmus):
     assert np.abs(y[:, 3]).max() < 1e-9
 
 
-@pytest.mark.parametrize("name,model", [("WheelOnTwoDofTrack", "two_dof"),
-                                        pytest.param("WheelOnFE2DTrack", "fe2d", marks=pytest.mark.slow)])
-def test_run_matches_the_library_impact_simulation(fmus, name, model):
+@pytest.mark.parametrize("name,model,f_max", [
+    ("WheelOnTwoDofTrack", "two_dof", None),
+    pytest.param("WheelOnFE2DTrack", "fe2d", 5000.0, marks=pytest.mark.slow),
+    pytest.param("WheelOnFE3DBallastTrack", "fe3d_ballast", 2000.0, marks=pytest.mark.slow)])
+def test_run_matches_the_library_impact_simulation(fmus, name, model, f_max):
     """Vehicle force held at the static load, the default flat at 100 km/h, h = 1e-3 s:
     the FMU's contact force after each step and its peak (contact_force_max) match the
     library's monolithic ``simulate_impact`` (wheel without suspension, the static load
-    on it; internal step 1e-5 s) to 1e-6 of the peak."""
+    on it; internal step 1e-5 s; the FMU's default band) to 1e-6 of the peak."""
     h, n = 1e-3, 60
     with FmuSession(fmus[name]) as s:
         s.initialise()
         y = s.run(np.full(n, W), h, input_name="vehicle_force", outputs=("contact_force", "contact_force_max"))
-    ref = simulate_impact(model, irregularity=FLAT, speed=SPEED, duration=n * h)
+        if f_max is not None:
+            assert s.get(["reduction_f_max"]) == [f_max]
+    ref = simulate_impact(model, irregularity=FLAT, speed=SPEED, duration=n * h,
+                          **({} if f_max is None else {"f_max": f_max}))
     f_ref = ref.contact_force[:, 0]
     peak = ref.peak_force()
     np.testing.assert_allclose(y[:, 0], f_ref[100::100], rtol=0, atol=1e-6 * peak)
@@ -185,13 +190,14 @@ def test_irregularity_input_equals_the_built_in_one(fmus):
     ("WheelOnTwoDofTrack", "two_dof", {}),
     pytest.param("WheelOnFE2DTrack", "fe2d", {}, marks=pytest.mark.slow),
     pytest.param("WheelOnFE3DFlexibleSleeperTrack", "fe3d_flexible_sleeper", {"reduction_f_max": 2000.0},
-                 marks=pytest.mark.slow)])
+                 marks=pytest.mark.slow),
+    pytest.param("WheelOnFE3DBallastTrack", "fe3d_ballast", {"reduction_f_max": 2000.0}, marks=pytest.mark.slow)])
 def test_quarter_car_cosimulation_at_1ms_matches_the_monolithic_peak(fmus, name, model, start):
     """Quarter car (sprung mass on the primary suspension, integrated outside; one per
     wheel of a wheelset) coupled to the wheel-on-track FMU at h = 1e-3 s, 50 mm flat at
     100 km/h: the peak contact force is within 1 % of the monolithic solution (library,
-    the same suspension and sprung mass inside; internal step 1e-5 s; Model 4 on a 2 kHz
-    band, both sides alike)."""
+    the same suspension and sprung mass inside; internal step 1e-5 s; Models 4 and 5 on
+    a 2 kHz band, the FMU and the library alike)."""
     kw = {"f_max": start["reduction_f_max"]} if start else {}
     ref = _monolithic_quarter_car(model, **kw).peak_force()
     got = quarter_car_cosimulation(fmus[name], 1e-3, 0.1, start)["peak"]

@@ -304,10 +304,12 @@ def wheel_on_track_variables(model: str | ModelSpec) -> list[Variable]:
     out.extend(v for v in tail if v.causality in ("parameter", "calculatedParameter")
                and v.name not in ("reduction_f_max", "reduction_tolerance", "n_states"))
     if spec.reduction is not None:
-        out.append(_parameter("reduction_f_max", WHEEL_DEFAULTS["reduction_f_max"],
+        # a model with a cached reduction ships the force-in FMU's band (build_fmus.py)
+        defaults = REDUCTION_DEFAULTS if spec.reduction.cached else WHEEL_DEFAULTS
+        out.append(_parameter("reduction_f_max", defaults["reduction_f_max"],
                               "upper frequency of the band the reduced track must reproduce [Hz]", "Hz",
                               *REDUCTION_F_MAX_RANGE))
-        out.append(_parameter("reduction_tolerance", WHEEL_DEFAULTS["reduction_tolerance"],
+        out.append(_parameter("reduction_tolerance", defaults["reduction_tolerance"],
                               "relative receptance error allowed in that band [1]", None, *REDUCTION_TOLERANCE_RANGE))
     out.append(next(v for v in tail if v.name == "n_states"))
     return out
