@@ -473,9 +473,9 @@ class TrackSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by ``step_size``; False (fmi2Discard, state unchanged, logged) for a
-        step before initialisation, an invalid step size, a force that is not finite or
-        beyond its bounds (a wheel force: +-WHEEL_FORCE_LIMIT), outputs that would not be
-        finite, or any failure."""
+        step before initialisation, an invalid step size, an input that is not finite or
+        beyond its declared bounds (a wheel force: +-WHEEL_FORCE_LIMIT), outputs that would
+        not be finite, or any failure."""
         try:
             stepper = self._stepper
             if stepper is None or self._refusal is not None:
