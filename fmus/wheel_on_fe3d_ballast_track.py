@@ -8,10 +8,10 @@ other parameters are reduced at initialisation and disk-cached.  All behaviour i
 import importlib
 
 _BUNDLE = "trackcore"  # build_fmus.py writes the name of the copy bundled in the FMU here
-wheel = importlib.import_module(_BUNDLE + ".fmi.wheel")
+fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
-class WheelOnFE3DBallastTrack(wheel.WheelOnTrackSlave):
+class WheelOnFE3DBallastTrack(fmi.WheelOnTrackSlave):
     description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 5 (Shih et al., "
                    "ICSV24 2017): half track, Timoshenko rail and sleepers on an eight-node-brick ballast "
                    "layer, reduced (rational Arnoldi, 2 kHz) to a passive state-space model; monolithic, "

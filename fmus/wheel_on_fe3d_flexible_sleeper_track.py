@@ -7,10 +7,10 @@ initialisation. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 import importlib
 
 _BUNDLE = "trackcore"  # build_fmus.py writes the name of the copy bundled in the FMU here
-wheel = importlib.import_module(_BUNDLE + ".fmi.wheel")
+fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
-class WheelOnFE3DFlexibleSleeperTrack(wheel.WheelOnTrackSlave):
+class WheelOnFE3DFlexibleSleeperTrack(fmi.WheelOnTrackSlave):
     description = ("Rigid wheelset (two Hertz contacts) and irregularity on Model 4 (Shih et al., ICSV24 "
                    "2017), the 3D FE full track on Timoshenko-beam sleepers reduced to a passive state- "
                    "space model; monolithic, implicit in the contacts.")

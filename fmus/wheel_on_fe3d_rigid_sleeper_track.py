@@ -7,10 +7,10 @@ initialisation. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 import importlib
 
 _BUNDLE = "trackcore"  # build_fmus.py writes the name of the copy bundled in the FMU here
-wheel = importlib.import_module(_BUNDLE + ".fmi.wheel")
+fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
-class WheelOnFE3DRigidSleeperTrack(wheel.WheelOnTrackSlave):
+class WheelOnFE3DRigidSleeperTrack(fmi.WheelOnTrackSlave):
     description = ("Rigid wheelset (two Hertz contacts) and irregularity on Model 3 (Shih et al., ICSV24 "
                    "2017), the 3D FE full track on rigid sleepers reduced to a passive state-space "
                    "model; monolithic, implicit in the contacts.")

@@ -7,10 +7,10 @@ wheel and rail motion. All behaviour is in ``trackcore.fmi.WheelOnTrackSlave``.
 import importlib
 
 _BUNDLE = "trackcore"  # build_fmus.py writes the name of the copy bundled in the FMU here
-wheel = importlib.import_module(_BUNDLE + ".fmi.wheel")
+fmi = importlib.import_module(_BUNDLE + ".fmi")
 
 
-class WheelOnTwoDofTrack(wheel.WheelOnTrackSlave):
+class WheelOnTwoDofTrack(fmi.WheelOnTrackSlave):
     description = ("Wheel (unsprung mass), Hertz contact and irregularity on Model 1 (Shih et al., "
                    "ICSV24 2017), the 2-dof co-running half track; monolithic, implicit in the contact.")
     model = "two_dof"

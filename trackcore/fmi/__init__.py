@@ -6,9 +6,7 @@ tunable parameters).
 * :mod:`trackcore.fmi.slave` -- :class:`TrackSlave`, the pythonfmu slave: life cycle,
   stepping, FMU state;
 * :mod:`trackcore.fmi.wheel` -- :class:`WheelOnTrackSlave`, the same slave with a wheel,
-  its Hertz contact and an irregularity on the track inside (the interaction stepper);
-  imported by the wheel-on-track FMU scripts only, so that a force-in FMU does not load
-  the interaction library.
+  its Hertz contact and an irregularity on the track inside (the interaction stepper).
 
 An FMU script is a subclass naming the model::
 
@@ -18,5 +16,7 @@ An FMU script is a subclass naming the model::
 """
 from .slave import STATE_FORMAT, TrackSlave
 from .variables import UNITS, Variable, model_variables, wheel_on_track_variables
+from .wheel import WheelOnTrackSlave
 
-__all__ = ["TrackSlave", "STATE_FORMAT", "Variable", "model_variables", "wheel_on_track_variables", "UNITS"]
+__all__ = ["TrackSlave", "WheelOnTrackSlave", "STATE_FORMAT", "Variable", "model_variables",
+           "wheel_on_track_variables", "UNITS"]

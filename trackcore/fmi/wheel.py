@@ -9,6 +9,12 @@ Life cycle, hardening (getters, setters, refused steps, FMU state, failed
 initialisation) are :class:`trackcore.fmi.slave.TrackSlave`'s; this module adds the
 variables (:func:`trackcore.fmi.variables.wheel_on_track_variables`) and the stepper.
 Units SI; displacements and forces positive down (``docs/interaction.md``).
+
+This module is imported with the package (every FMU of a bundle must find the modules it
+needs in ``sys.modules``: see :mod:`trackcore.fmi.slave`), so the interaction library
+imports ``scipy.optimize`` and ``scipy.interpolate`` only where they are used: loaded,
+they made a C host segfault in the interpreter's finalisation (scipy's ``_uarray``), also
+for the force-in FMUs, which never use them.
 """
 from __future__ import annotations
 

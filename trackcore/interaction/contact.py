@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
 from ._checks import check_range
@@ -49,6 +48,8 @@ def _eccentricity(ratio: float) -> float:
     def f(m):
         k, e = ellipk(m), ellipe(m)
         return (e / (1.0 - m) - k) / (k - e) - ratio
+
+    from scipy.optimize import brentq    # here: see trackcore.fmi.wheel on scipy.optimize in FMU hosts
 
     return brentq(f, 1e-12, 1.0 - 1e-15, xtol=1e-15, rtol=1e-14)
 

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ..parameters import ParameterError
 from ._checks import check_choice, check_range
@@ -126,6 +125,8 @@ class _Tabulated(Irregularity):
     def _set_table(self, x, r):
         object.__setattr__(self, "_x0", float(x[0]))
         object.__setattr__(self, "_x1", float(x[-1]))
+        from scipy.interpolate import PchipInterpolator    # here: see trackcore.fmi.wheel
+
         object.__setattr__(self, "_interp", PchipInterpolator(x, r, extrapolate=False))
 
     def _table(self, s):
