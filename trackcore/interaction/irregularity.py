@@ -125,7 +125,7 @@ class _Tabulated(Irregularity):
     def _set_table(self, x, r):
         object.__setattr__(self, "_x0", float(x[0]))
         object.__setattr__(self, "_x1", float(x[-1]))
-        from scipy.interpolate import PchipInterpolator    # here: see trackcore.fmi.wheel
+        from scipy.interpolate import PchipInterpolator  # here: see trackcore.fmi.wheel
 
         object.__setattr__(self, "_interp", PchipInterpolator(x, r, extrapolate=False))
 
