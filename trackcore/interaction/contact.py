@@ -49,7 +49,7 @@ def _eccentricity(ratio: float) -> float:
         k, e = ellipk(m), ellipe(m)
         return (e / (1.0 - m) - k) / (k - e) - ratio
 
-    from scipy.optimize import brentq  # here: see trackcore.fmi.wheel on scipy.optimize in FMU hosts
+    from scipy.optimize import brentq  # here: see trackcore.fmi.wheel
 
     return brentq(f, 1e-12, 1.0 - 1e-15, xtol=1e-15, rtol=1e-14)
 
