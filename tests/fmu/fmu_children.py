@@ -36,29 +36,31 @@ def bad_start_value(fmu_path: str, name: str, value) -> dict:
     return dict(failed=failed, status=status, messages=messages, freed=True)
 
 
-def non_finite_force(fmu_path: str, bad_value: float, step_size: float = 1e-4) -> dict:
-    """Steps with a valid force, one with ``bad_value``, then valid again; compared with an
-    uninterrupted run with the same valid forces."""
+def non_finite_force(fmu_path: str, bad_value: float, step_size: float = 1e-4, *, input_name: str = "wheel_force",
+                     outputs=("rail_displacement", "rail_velocity"), mean: float = 0.0, scale: float = 1e5) -> dict:
+    """Steps with a valid input (``mean`` + ``scale`` x normal), one with ``bad_value``
+    on ``input_name``, then valid again; compared with an uninterrupted run with the same
+    valid inputs."""
     from fmpy.fmi1 import FMICallException
 
     rng = np.random.default_rng(1)
-    force = 1e5 * rng.standard_normal(60)
+    force = mean + scale * rng.standard_normal(60)
     messages = []
     with _session(fmu_path, messages, "reference") as ref:
         ref.initialise()
-        y_ref = ref.run(force, step_size)
+        y_ref = ref.run(force, step_size, input_name=input_name, outputs=outputs)
     with _session(fmu_path, messages := [], "faulty") as s:
         s.initialise()
-        y1 = s.run(force[:30], step_size)
-        before = s.get(["rail_displacement", "rail_velocity"])
-        s.set({"wheel_force": bad_value})
+        y1 = s.run(force[:30], step_size, input_name=input_name, outputs=outputs)
+        before = s.get(list(outputs))
+        s.set({input_name: bad_value})
         status = None
         try:
             s.fmu.doStep(s.time, step_size)
         except FMICallException as exc:
             status = exc.status
-        after = s.get(["rail_displacement", "rail_velocity"])
-        y2 = s.run(force[30:], step_size)
+        after = s.get(list(outputs))
+        y2 = s.run(force[30:], step_size, input_name=input_name, outputs=outputs)
     return dict(status=status, messages=messages, before=before, after=after,
                 y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
 
@@ -104,22 +106,33 @@ def change_fixed_parameter(fmu_path: str, name: str, value: float) -> dict:
     return dict(status=status, messages=messages, value_after=after, step_status=step_status)
 
 
+def _first_force_and_outputs(s):
+    """(first force input, first two outputs) of a session's FMU: wheel_force and the rail
+    displacement and velocity of a force-in FMU; vehicle_force, contact_force and
+    contact_force_max of a wheel-on-track FMU."""
+    force = next(n for n, v in s.variables.items() if v.causality == "input" and v.unit == "N")
+    outputs = [n for n, v in s.variables.items() if v.causality == "output"][:2]
+    return force, outputs
+
+
 def fmus_in_one_process(paths: dict, start_values: dict | None = None, steps: int = 400,
                         step_size: float = 1e-4) -> dict:
     """Instantiate every FMU in ``paths`` (label -> path) in this one process, step them
-    interleaved with the same force, then each alone again; report outputs and which
-    bundled trackcore packages got loaded from where."""
+    interleaved with the same force on the first force input, then each alone again;
+    report the first two outputs and which bundled trackcore packages got loaded from
+    where."""
     start_values = start_values or {}
     rng = np.random.default_rng(7)
     force = 5e4 * (1 + rng.standard_normal(steps))
     messages = []
     sessions = {k: _session(p, messages, k) for k, p in paths.items()}
+    names = {k: _first_force_and_outputs(s) for k, s in sessions.items()}
     try:
         for k, s in sessions.items():
             s.initialise(start_values.get(k))
         together = {k: [] for k in sessions}
-        vr_in = {k: s.vr["wheel_force"] for k, s in sessions.items()}
-        vr_out = {k: [s.vr["rail_displacement"], s.vr["rail_velocity"]] for k, s in sessions.items()}
+        vr_in = {k: s.vr[names[k][0]] for k, s in sessions.items()}
+        vr_out = {k: [s.vr[o] for o in names[k][1]] for k, s in sessions.items()}
         for i, u in enumerate(force):
             for k, s in sessions.items():
                 s.fmu.setReal([vr_in[k]], [u])
@@ -132,7 +145,7 @@ def fmus_in_one_process(paths: dict, start_values: dict | None = None, steps: in
     for k, p in paths.items():
         with _session(p, messages, k) as s:
             s.initialise(start_values.get(k))
-            alone[k] = s.run(force, step_size).tolist()
+            alone[k] = s.run(force, step_size, input_name=names[k][0], outputs=names[k][1]).tolist()
     bundles = {m: getattr(sys.modules[m], "__file__", None) for m in sys.modules
                if m.startswith("trackcore_") and "." not in m}
     return dict(together=together, alone=alone, bundles=bundles, messages=messages)
@@ -223,7 +236,7 @@ def hostile_sequence(fmu_path: str, sequence: str) -> dict:
     s = _session(fmu_path, messages, "hostile")
     call = _recording(s)
     fmu, vr = s.fmu, s.vr
-    inputs = [n for n, v in s.variables.items() if v.causality == "input"]
+    inputs = [n for n, v in s.variables.items() if v.causality == "input" and v.unit == "N"]   # the forces
     outputs = [n for n, v in s.variables.items() if v.causality == "output"]
     try:
         if sequence.startswith("invalid_parameter"):
@@ -312,3 +325,4 @@ def simulate_with_nan(fmu_path: str, n_rows: int = 501, nan_row: int = 250, step
     except Exception as exc:
         raised, rows, last_time = f"{type(exc).__name__}: {exc}", 0, None
     return dict(rows=rows, last_time=last_time, raised=raised, n_rows=n_rows)
+
