@@ -220,11 +220,15 @@ NATIVE = "native"
 
 
 def native_models(only=None) -> list[tuple[str, str, Path]]:
-    """(slave class name, registry model, script) of every FMU script (or those in ``only``)."""
+    """(slave class name, registry model, script) of every force-in FMU script (or those in
+    ``only``): the native export holds the force-in interface of a model."""
+    from trackcore.fmi.wheel import WheelOnTrackSlave
+
     out = []
     for script in fmu_scripts(only):
         cls = _slave_class(script)
-        out.append((cls.__name__, cls.model, script))
+        if not issubclass(cls, WheelOnTrackSlave):
+            out.append((cls.__name__, cls.model, script))
     return out
 
 
