@@ -46,6 +46,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("export.modal", "export.build", "export.binaries", "export.description"),
     ("export.codegen",),
     ("export.fmu",),
+    ("export.wheel",),
     ("export.model",),
     ("export",),
     ("fmu_validation",),

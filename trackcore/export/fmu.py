@@ -32,7 +32,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .._version import __version__
-from ..fmi.variables import UNITS, Variable
+from ..fmi.variables import UNITS, WHEEL_OUTPUTS, Variable
 from ..linalg import single_blas_thread
 from ..parameters import WHEEL_FORCE_LIMIT
 from . import build as _build
@@ -52,6 +52,8 @@ DEFAULT_INPUT_LIMIT = WHEEL_FORCE_LIMIT
 C_SOURCES = ("trackcore_core.h", "trackcore_core.c")
 _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                 3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+#: Outputs of a one-contact wheel-on-track FMU in the C core's order (TC_W_OUT_*).
+WHEEL_OUTPUT_ORDER = tuple(WHEEL_OUTPUTS)
 _IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -84,13 +86,24 @@ def trackcore_version() -> str:
     return __version__
 
 
-def _summary(provenance: Mapping[str, Any], n_states: int, version: str) -> str:
+def _summary(provenance: Mapping[str, Any], n_states: int, version: str, wheel=None) -> str:
     """One paragraph for the model description's ``description`` attribute."""
     parts = [f"Native FMU (compiled C, no Python needed) exported by trackcore {version}"]
     model = provenance.get("model")
     if model:
         parts.append(f"model {model!r}" + (f" ({provenance['title']})" if provenance.get("title") else ""))
-    parts.append(f"{n_states} states, exact zero-order-hold stepping in real modal form")
+    if wheel is None:
+        parts.append(f"{n_states} states, exact zero-order-hold stepping in real modal form")
+    else:
+        parts.append(f"wheel on track: a wheel of {wheel.wheel_mass:g} kg on a Hertz contact "
+                     f"(C_H = {wheel.hertz_constant:.6g} N/m^1.5) on the {n_states}-state track, stepped inside at "
+                     f"internal steps of at most {wheel.max_step:g} s (first-order hold of the contact force, exact "
+                     f"modal track, Newton on the contact compression, exact loss of contact); speed "
+                     f"{wheel.speed:g} m/s; built-in irregularity "
+                     + ("none" if wheel.table is None else
+                        f"tabulated at {wheel.table.values.size} points {wheel.table.step:.4g} m apart from "
+                        f"{wheel.table.start:g} m, linearly interpolated (max. interpolation error "
+                        f"{wheel.table.max_error:.2g} m)"))
     red = provenance.get("reduction") or {}
     if red.get("reduced"):
         text = f"reduced from {red.get('n_dofs_full', '?')} dofs for {red.get('f_min', 10.0):g}-{red.get('f_max'):g} Hz"
@@ -118,16 +131,16 @@ def _json_default(value):
     return repr(value)
 
 
-def _starts_and_table(variables: list[Variable], ss, modal: RealModalForm, parameter_values: Mapping[str, Any],
-                      fmi_version: int) -> tuple[dict, list[dict]]:
+def _starts_and_table(variables: list[Variable], ss_inputs, ss_outputs, n_states: int,
+                      parameter_values: Mapping[str, Any], fmi_version: int) -> tuple[dict, list[dict]]:
+    """Start values and the C variable table; ``ss_inputs`` / ``ss_outputs``: the model's
+    input and output names in the core's order."""
     inputs = [v.name for v in variables if v.causality == "input"]
     outputs = [v.name for v in variables if v.causality == "output"]
-    ss_inputs, ss_outputs = tuple(ss.input_names), tuple(ss.output_names)
+    ss_inputs, ss_outputs = tuple(ss_inputs), tuple(ss_outputs)
     if tuple(inputs) != ss_inputs or sorted(outputs) != sorted(ss_outputs):
         raise ExportError(f"the variables' inputs {inputs} and outputs {outputs} do not match the state space's "
                           f"{list(ss_inputs)} and {list(ss_outputs)}")
-    if len(ss_inputs) != modal.n_inputs or len(ss_outputs) != modal.n_outputs:
-        raise ExportError("the state space's signal names do not match its B and C matrices")
     names = {v.name for v in variables}
     unknown = sorted(set(parameter_values) - names)
     if unknown:
@@ -147,7 +160,7 @@ def _starts_and_table(variables: list[Variable], ss, modal: RealModalForm, param
             if v.name != "n_states" or v.type != "Integer":
                 raise ExportError(f"calculated parameter {v.name!r}: a native FMU can only compute the Integer "
                                   "'n_states'")
-            row["int"] = modal.n_states
+            row["int"] = n_states
         else:
             if v.variability not in ("fixed", "constant"):
                 raise ExportError(f"parameter {v.name!r} has variability {v.variability!r}: every parameter of a "
@@ -230,7 +243,7 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
                parameter_values: Mapping[str, Any] | None = None,
                units: Mapping[str, Mapping[str, int]] | None = None, input_limit: float = DEFAULT_INPUT_LIMIT,
                model_name: str | None = None, author: str = "trackcore", version: str | None = None,
-               license: str = "MIT", compiler: str = "auto") -> Path:
+               license: str = "MIT", compiler: str = "auto", wheel=None) -> Path:
     """Write the native co-simulation FMU of ``state_space`` to ``out``; return its path.
 
     state_space: a :class:`~trackcore.statespace.StateSpace` (dense A, B, C, D = 0;
@@ -254,6 +267,9 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
       :data:`trackcore.fmi.variables.UNITS`).  input_limit: a step with |input| > input_limit
       is discarded (fmi2Discard / fmi3Discard); also written as the inputs' min/max.
     compiler: 'auto', 'system' or 'zig' (see :mod:`trackcore.export.build`).
+    wheel: a :class:`~trackcore.export.wheel.WheelData`: a wheel-on-track FMU
+      (``state_space`` unused; inputs vehicle_force [N], irregularity [m] with their own
+      bounds; the outputs of :data:`trackcore.fmi.variables.WHEEL_OUTPUTS`).
 
     Raises ExportError (bad input), ArithmeticError (model cannot be stepped modally),
     CompilerNotFoundError, BuildError.  The FMU is written to a temporary file beside
@@ -267,13 +283,32 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
     version = version or trackcore_version()
 
     records = as_variables(variables)
-    limited = [replace(v, min=-float(input_limit), max=float(input_limit)) if v.causality == "input" else v
-               for v in records]
-    modal = single_blas_thread(real_modal_form)(state_space)
-    starts, table = _starts_and_table(limited, state_space, modal, dict(parameter_values or {}), fmi_version)
+    if wheel is None:
+        limited = [replace(v, min=-float(input_limit), max=float(input_limit)) if v.causality == "input" else v
+                   for v in records]
+        modal = single_blas_thread(real_modal_form)(state_space)
+        if len(state_space.input_names) != modal.n_inputs or len(state_space.output_names) != modal.n_outputs:
+            raise ExportError("the state space's signal names do not match its B and C matrices")
+        starts, table = _starts_and_table(limited, state_space.input_names, state_space.output_names,
+                                          modal.n_states, dict(parameter_values or {}), fmi_version)
+        n_states = modal.n_states
+    else:
+        limited = list(records)
+        core_inputs = ("vehicle_force", "irregularity")
+        modal = RealModalForm(np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros((0, 7, 2)), np.zeros(0),
+                              np.zeros((0, len(core_inputs))), np.zeros((0, len(WHEEL_OUTPUT_ORDER))), 1.0)
+        starts, table = _starts_and_table(limited, core_inputs, WHEEL_OUTPUT_ORDER, wheel.n_track_states,
+                                          dict(parameter_values or {}), fmi_version)
+        n_states = wheel.n_track_states
 
     modal_arrays = [modal.pair_lambda.tobytes(), modal.pair_b.tobytes(), modal.pair_c.tobytes(),
                     modal.real_lambda.tobytes(), modal.real_b.tobytes(), modal.real_c.tobytes()]
+    if wheel is not None:
+        modal_arrays += [wheel.lam.tobytes(), wheel.bm.tobytes(), wheel.cd.tobytes(), wheel.cv.tobytes(),
+                         np.array([wheel.wheel_mass, wheel.hertz_constant, wheel.static_load, wheel.static_compression,
+                                   wheel.max_step, wheel.speed, wheel.force_limit, wheel.irregularity_limit]).tobytes(),
+                         b"" if wheel.table is None else np.concatenate(
+                             [[wheel.table.start, wheel.table.step], wheel.table.values]).tobytes()]
     fingerprint = int.from_bytes(_digest(*modal_arrays, table, float(input_limit))[:8], "little")
     token_digest = _digest(*modal_arrays, table, float(input_limit), model_identifier, fmi_version,
                            dict(provenance), experiment, [t.folder for t in targets])
@@ -290,6 +325,23 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
         "input_limit_unit": "N", "stepper": "exact zero-order hold, real block-diagonal modal form, "
         "Phi and Gamma recomputed in C when the step size changes", "binaries": {},
     }
+    if wheel is not None:
+        export_info.update(
+            n_states=n_states, n_modal_coordinates=wheel.n_modes, n_oscillating_pairs=None, n_real_modes=None,
+            eigenvector_condition=None, input_limit={"vehicle_force": wheel.force_limit,
+                                                     "irregularity": wheel.irregularity_limit},
+            input_limit_unit={"vehicle_force": "N", "irregularity": "m"},
+            stepper="wheel on track: the interaction library's InteractionStepper in C (one contact, no "
+                    "suspension): internal steps h/ceil(h/max_step), exact modal track with a first-order hold of "
+                    "the contact force, exact free wheel mass, Newton on the Hertz compression, exact loss of "
+                    "contact; vehicle force held, irregularity input ramped over the step",
+            wheel={"wheel_mass": wheel.wheel_mass, "hertz_constant": wheel.hertz_constant,
+                   "static_load": wheel.static_load, "static_compression": wheel.static_compression,
+                   "max_step": wheel.max_step, "speed": wheel.speed},
+            irregularity_table=None if wheel.table is None else {
+                "start_m": wheel.table.start, "step_m": wheel.table.step, "points": int(wheel.table.values.size),
+                "interpolation": "linear in distance, zero outside",
+                "max_interpolation_error_m": wheel.table.max_error})
 
     with tempfile.TemporaryDirectory(prefix="trackcore-export-") as tmp:
         tmp = Path(tmp)
@@ -303,13 +355,16 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
         shutil.copy2(c_dir / "fmi" / "LICENSE.txt", src / "LICENSE-FMI-headers.txt")
         (src / "README.txt").write_text(_BUILD_README.format(
             identifier=model_identifier, files=" ".join(source_files), version=fmi_version), encoding="utf-8")
+        shape = (f"{modal.n_states} states: {modal.n_pairs} oscillating mode pairs, {modal.n_real} real modes"
+                 if wheel is None else f"wheel on track: {wheel.n_modes} complex modal coordinates of a "
+                 f"{n_states}-state track")
         comment = (f"Model data of the native FMU {model_identifier} (FMI {fmi_version}.0), generated by trackcore "
-                   f"{version}.\n{modal.n_states} states: {modal.n_pairs} oscillating mode pairs, {modal.n_real} "
-                   f"real modes; {modal.n_inputs} input(s), {modal.n_outputs} output(s).\nGenerated file: "
+                   f"{version}.\n{shape}; {modal.n_inputs} input(s), {modal.n_outputs} output(s).\nGenerated file: "
                    "export the FMU again rather than editing it.").replace("*/", "* /")
         (src / "trackcore_model.c").write_text(model_source(
             modal, table, model_identifier=model_identifier, token=token, fingerprint=fingerprint,
-            input_limit=float(input_limit), input_unit="N", header_comment=comment), encoding="utf-8")
+            input_limit=float(input_limit), input_unit="N", header_comment=comment, wheel=wheel),
+            encoding="utf-8")
 
         for target in targets:
             work = tmp / "build" / target.folder
@@ -330,7 +385,7 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
         resources.mkdir()
         (resources / "provenance.json").write_text(provenance_json + "\n", encoding="utf-8")
         text = description.strip()
-        text = (text + " " if text else "") + _summary(info, modal.n_states, version)
+        text = (text + " " if text else "") + _summary(info, n_states, version, wheel)
         xml = model_description(
             limited, starts, fmi_version=fmi_version, model_identifier=model_identifier,
             model_name=model_name or model_identifier, description=text, token=token, units=units,

@@ -98,6 +98,7 @@ static void complex_divide(double a, double b, double c, double d, double *re, d
 static size_t pair_stride(const tc_model *m) { return 2 + 2 * (size_t)m->n_inputs; }
 static size_t real_stride(const tc_model *m) { return 1 + (size_t)m->n_inputs; }
 static size_t coef_size(const tc_model *m) {
+    if (m->wheel != NULL) return 6 * (size_t)m->wheel->n_modes + 1;
     return (size_t)m->n_pairs * pair_stride(m) + (size_t)m->n_real * real_stride(m);
 }
 
@@ -208,6 +209,239 @@ static double step_into(const tc_instance *inst) {
     return check;
 }
 
+/* ------------------------------------------------------------------ wheel on track */
+
+/* Complex helpers (Re, Im in two doubles). */
+static void cmul(double a, double b, double c, double d, double *re, double *im) {
+    *re = a * c - b * d;
+    *im = a * d + b * c;
+}
+
+/* The built-in irregularity [m] at distance s [m]: linear interpolation of the table,
+ * zero outside it. */
+static double wheel_table(const tc_wheel *w, double s) {
+    double u, frac;
+    long k;
+    if (w->n_table < 2) return 0.0;
+    u = (s - w->table_start) / w->table_step;
+    if (!(u > 0.0 && u < (double)(w->n_table - 1))) return 0.0;
+    k = (long)floor(u);
+    if (k > w->n_table - 2) k = w->n_table - 2;
+    frac = u - (double)k;
+    return w->table[k] + frac * (w->table[k + 1] - w->table[k]);
+}
+
+/* First-order-hold coefficients of every mode for the internal step hs: per mode Phi,
+ * GD = g0 bm - G1, G1 = g1 bm (Re, Im each), with phi = e^x, g0 = hs (e^x - 1)/x,
+ * g1 = hs (e^x - 1 - x)/x^2, x = lambda hs (series for |x| < 1e-2); then the rail
+ * compliance s1 = Re(cd . G1) [m/N]. */
+static void wheel_coefficients(tc_instance *inst, double hs) {
+    const tc_wheel *w = inst->model->wheel;
+    double *cf = inst->coef, s1 = 0.0;
+    int k;
+    for (k = 0; k < w->n_modes; k++, cf += 6) {
+        const double xr = w->lam[2 * k] * hs, xi = w->lam[2 * k + 1] * hs;
+        const double br = w->bm[2 * k], bi = w->bm[2 * k + 1];
+        double e = exp(xr), g0r, g0i, g1r, g1i, tr, ti;
+        if (hypot(xr, xi) < 1e-2) {
+            /* s0 = 1 + x (1/2 + x (1/6 + x (1/24 + x (1/120 + x / 720)))), s1 likewise */
+            double pr = 1.0 / 120 + xr / 720, pi = xi / 720;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 24 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 6 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 2 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); g0r = 1 + tr; g0i = ti;
+            pr = 1.0 / 720 + xr / 5040; pi = xi / 5040;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 120 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 24 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); pr = 1.0 / 6 + tr; pi = ti;
+            cmul(xr, xi, pr, pi, &tr, &ti); g1r = 1.0 / 2 + tr; g1i = ti;
+        } else {
+            const double sh = sin(xi / 2.0);
+            const double mr = expm1(xr) * cos(xi) - 2.0 * sh * sh, mi = e * sin(xi); /* e^x - 1 */
+            double x2r, x2i;
+            complex_divide(mr, mi, xr, xi, &g0r, &g0i);
+            cmul(xr, xi, xr, xi, &x2r, &x2i);
+            complex_divide(mr - xr, mi - xi, x2r, x2i, &g1r, &g1i);
+        }
+        g0r *= hs; g0i *= hs; g1r *= hs; g1i *= hs;
+        cf[0] = e * cos(xi);
+        cf[1] = e * sin(xi);
+        cmul(g1r, g1i, br, bi, &cf[4], &cf[5]);
+        cmul(g0r, g0i, br, bi, &tr, &ti);
+        cf[2] = tr - cf[4];
+        cf[3] = ti - cf[5];
+        s1 += w->cd[2 * k] * cf[4] - w->cd[2 * k + 1] * cf[5];
+    }
+    cf[0] = s1;
+    inst->h = hs;
+}
+
+/* Compression delta >= 0 [m] with delta + g c delta^1.5 = d0 (d0 > 0): Newton from above
+ * (the library's _solve_one); -1 if it does not converge. */
+static double wheel_newton(double d0, double g, double c, double guess) {
+    const double gc = g * c, tol = 1e-14 * d0;
+    double x = (0.0 < guess && guess < d0) ? guess : d0;
+    int it;
+    for (it = 0; it < 100; it++) {
+        const double s = sqrt(x);
+        double xn = x - (x + gc * x * s - d0) / (1.0 + 1.5 * gc * s);
+        if (xn > d0) xn = d0;
+        else if (xn <= 0.0) xn = 0.5 * x;
+        if (fabs(xn - x) <= tol) return xn;
+        x = xn;
+    }
+    return -1.0;
+}
+
+static void wheel_outputs(const tc_model *m, const double *x, double *y) {
+    const tc_wheel *w = m->wheel;
+    const double *e = x + 2 * w->n_modes;
+    double ur = 0.0, vr = 0.0;
+    int k;
+    for (k = 0; k < w->n_modes; k++) {
+        ur += w->cd[2 * k] * x[2 * k] - w->cd[2 * k + 1] * x[2 * k + 1];
+        vr += w->cv[2 * k] * x[2 * k] - w->cv[2 * k + 1] * x[2 * k + 1];
+    }
+    y[TC_W_OUT_F] = e[TC_W_FORCE];
+    y[TC_W_OUT_FMAX] = e[TC_W_FMAX];
+    y[TC_W_OUT_FMIN] = e[TC_W_FMIN];
+    y[TC_W_OUT_ZW] = e[TC_W_ZW];
+    y[TC_W_OUT_VW] = e[TC_W_VW];
+    y[TC_W_OUT_UR] = ur;
+    y[TC_W_OUT_VR] = vr;
+}
+
+/* Static equilibrium under the static load at t = 0: z = -bm W / lambda, contact force
+ * W, compression (W / C_H)^(2/3), wheel at u_rail + delta - r(0), at rest. */
+static void wheel_rest(const tc_model *m, double *x) {
+    const tc_wheel *w = m->wheel;
+    double *e = x + 2 * w->n_modes, ur = 0.0;
+    int k;
+    for (k = 0; k < w->n_modes; k++) {
+        complex_divide(-(w->bm[2 * k] * w->static_load), -(w->bm[2 * k + 1] * w->static_load), w->lam[2 * k],
+                       w->lam[2 * k + 1], &x[2 * k], &x[2 * k + 1]);
+        ur += w->cd[2 * k] * x[2 * k] - w->cd[2 * k + 1] * x[2 * k + 1];
+    }
+    e[TC_W_TIME] = 0.0;
+    e[TC_W_FORCE] = w->static_load;
+    e[TC_W_DELTA] = w->static_compression;
+    e[TC_W_R] = wheel_table(w, 0.0);
+    e[TC_W_ZW] = ur + w->static_compression - e[TC_W_R];
+    e[TC_W_VW] = 0.0;
+    e[TC_W_IRR] = 0.0;
+    e[TC_W_FMAX] = w->static_load;
+    e[TC_W_FMIN] = w->static_load;
+}
+
+/* One communication step h into x_next, y_next: n = ceil(h / max_step) equal internal
+ * steps hs = h / n; the vehicle force u[0] held, the extra irregularity ramped from the
+ * last step's value to u[1].  Returns TC_OK, or TC_DISCARD with a message in *why. */
+static int wheel_step(tc_instance *inst, double h, const char **why) {
+    const tc_model *m = inst->model;
+    const tc_wheel *w = m->wheel;
+    const int nm = w->n_modes;
+    const double *cf;
+    double *z = inst->x_next, *e = inst->x_next + 2 * nm;
+    double nd, hs, t0, ri0, ri1, uw, c = w->hertz_constant, f, delta, x0, x1, fmax, fmin, check = 0.0;
+    double a0, a1, b0, b1, c00, c01, g, s1;
+    long n, j;
+    int k;
+    nd = ceil(h / w->max_step * (1.0 - 1e-12));
+    if (nd < 1.0) nd = 1.0;
+    if (!(nd <= w->max_substeps)) {
+        *why = "needs more internal steps than this FMU takes in one step (1e7)";
+        return TC_DISCARD;
+    }
+    n = (long)nd;
+    hs = h / (double)n;
+    if (hs != inst->h) wheel_coefficients(inst, hs);
+    cf = inst->coef;
+    s1 = cf[6 * nm];
+    memcpy(inst->x_next, inst->x, (size_t)m->n_states * sizeof(double));
+    t0 = e[TC_W_TIME];
+    ri0 = e[TC_W_IRR];
+    ri1 = inst->u[TC_W_IN_IRR];
+    uw = inst->u[TC_W_IN_FORCE];
+    /* the free wheel mass over hs (exact): contact force F up, vehicle force W down */
+    a0 = -(hs * hs / (3.0 * w->wheel_mass));
+    a1 = -(hs / (2.0 * w->wheel_mass));
+    b0 = -(hs * hs / (6.0 * w->wheel_mass));
+    b1 = -(hs / (2.0 * w->wheel_mass));
+    c00 = hs * hs / (2.0 * w->wheel_mass) * uw;
+    c01 = hs / w->wheel_mass * uw;
+    g = s1 - b0;
+    if (!(g > 0.0)) {
+        *why = "gives a step compliance that is not positive";
+        return TC_DISCARD;
+    }
+    f = e[TC_W_FORCE];
+    delta = e[TC_W_DELTA];
+    x0 = e[TC_W_ZW];
+    x1 = e[TC_W_VW];
+    fmax = -HUGE_VAL;
+    fmin = HUGE_VAL;
+    for (j = 0; j < n; j++) {
+        const double t_end = t0 + hs * (double)(j + 1);
+        const double frac = (double)(j + 1) / (double)n;
+        const double r = wheel_table(w, w->speed * t_end) + ri0 + (ri1 - ri0) * frac;
+        double ur = 0.0, xf0, xf1, d0;
+        const double *q = cf;
+        for (k = 0; k < nm; k++, q += 6) {
+            const double zr = z[2 * k], zi = z[2 * k + 1];
+            double nr = q[0] * zr - q[1] * zi, ni = q[0] * zi + q[1] * zr;
+            if (f != 0.0) {
+                nr += q[2] * f;
+                ni += q[3] * f;
+            }
+            z[2 * k] = nr;
+            z[2 * k + 1] = ni;
+            ur += w->cd[2 * k] * nr - w->cd[2 * k + 1] * ni;
+        }
+        xf0 = a0 * f + c00 + x0 + hs * x1;
+        xf1 = a1 * f + c01 + x1;
+        d0 = xf0 - ur + r;
+        if (d0 > 0.0) {
+            delta = wheel_newton(d0, g, c, delta);
+            if (delta < 0.0) {
+                *why = "the contact Newton iteration did not converge";
+                return TC_DISCARD;
+            }
+            f = c * delta * sqrt(delta);
+            q = cf;
+            for (k = 0; k < nm; k++, q += 6) {
+                z[2 * k] += q[4] * f;
+                z[2 * k + 1] += q[5] * f;
+            }
+        } else {
+            f = 0.0;
+            delta = d0;
+        }
+        x0 = xf0 + b0 * f;
+        x1 = xf1 + b1 * f;
+        if (f > fmax) fmax = f;
+        if (f < fmin) fmin = f;
+        if (j + 1 == n) e[TC_W_R] = r;
+    }
+    for (k = 0; k < 2 * nm; k++) check += z[k];
+    e[TC_W_TIME] = t0 + hs * (double)n;
+    e[TC_W_FORCE] = f;
+    e[TC_W_DELTA] = delta;
+    e[TC_W_ZW] = x0;
+    e[TC_W_VW] = x1;
+    e[TC_W_IRR] = ri1;
+    e[TC_W_FMAX] = fmax;
+    e[TC_W_FMIN] = fmin;
+    wheel_outputs(m, inst->x_next, inst->y_next);
+    check *= 0.0;
+    for (k = 0; k < TC_W_N_OUTPUTS; k++) check += inst->y_next[k];
+    for (k = 0; k < TC_W_EXTRA; k++) check += 0.0 * e[k];
+    if (!isfinite(check)) {
+        *why = "gives non-finite outputs";
+        return TC_DISCARD;
+    }
+    return TC_OK;
+}
+
 /* ------------------------------------------------------------------ life cycle */
 
 static void rest(tc_instance *inst) {
@@ -219,6 +453,10 @@ static void rest(tc_instance *inst) {
     for (k = 0; k < m->n_variables; k++) {
         const tc_variable *v = &m->variables[k];
         if (v->kind == TC_INPUT) inst->u[v->index] = v->real_value;
+    }
+    if (m->wheel != NULL) {
+        wheel_rest(m, inst->x);
+        wheel_outputs(m, inst->x, inst->y);
     }
 }
 
@@ -314,7 +552,8 @@ int tc_enter_initialization(tc_instance *inst, double start_time, const char *fu
 
 int tc_exit_initialization(tc_instance *inst, const char *function) {
     if (tc_check_phase(inst, TC_IN(TC_INITIALIZATION), function) != TC_OK) return TC_ERROR;
-    compute_outputs(inst->model, inst->x, inst->y);
+    if (inst->model->wheel != NULL) wheel_outputs(inst->model, inst->x, inst->y);
+    else compute_outputs(inst->model, inst->x, inst->y);
     inst->phase = TC_STEPPING;
     return TC_OK;
 }
@@ -354,25 +593,50 @@ int tc_do_step(tc_instance *inst, double t, double h, const char *function) {
                function, t);
         return TC_DISCARD;
     }
-    for (j = 0; j < m->n_inputs; j++) {
-        const double u = inst->u[j];
-        if (!isfinite(u)) {
-            tc_log(inst, TC_DISCARD, "%s: %s=%g %s at t=%.17g s is not finite; step refused, state unchanged",
-                   function, input_name(m, j), u, m->input_unit, t);
+    if (m->wheel != NULL) {
+        const char *why = NULL;
+        for (j = 0; j < TC_W_N_INPUTS; j++) {
+            const double u = inst->u[j];
+            const double limit = j == TC_W_IN_FORCE ? m->wheel->force_limit : m->wheel->irregularity_limit;
+            const char *unit = j == TC_W_IN_FORCE ? "N" : "m";
+            if (!isfinite(u)) {
+                tc_log(inst, TC_DISCARD, "%s: %s=%g %s at t=%.17g s is not finite; step refused, state unchanged",
+                       function, input_name(m, j), u, unit, t);
+                return TC_DISCARD;
+            }
+            if (fabs(u) > limit) {
+                tc_log(inst, TC_DISCARD, "%s: %s=%.17g %s at t=%.17g s exceeds the physical bound |%s| <= %g %s of "
+                       "this FMU; step refused, state unchanged", function, input_name(m, j), u, unit, t,
+                       input_name(m, j), limit, unit);
+                return TC_DISCARD;
+            }
+        }
+        if (wheel_step(inst, h, &why) != TC_OK) {
+            tc_log(inst, TC_DISCARD, "%s: the step from t=%.17g s by h=%.17g s %s; step refused, state unchanged",
+                   function, t, h, why);
             return TC_DISCARD;
         }
-        if (fabs(u) > m->input_limit) {
-            tc_log(inst, TC_DISCARD, "%s: %s=%.17g %s at t=%.17g s exceeds the physical bound |%s| <= %g %s of this "
-                   "FMU; step refused, state unchanged", function, input_name(m, j), u, m->input_unit, t,
-                   input_name(m, j), m->input_limit, m->input_unit);
+    } else {
+        for (j = 0; j < m->n_inputs; j++) {
+            const double u = inst->u[j];
+            if (!isfinite(u)) {
+                tc_log(inst, TC_DISCARD, "%s: %s=%g %s at t=%.17g s is not finite; step refused, state unchanged",
+                       function, input_name(m, j), u, m->input_unit, t);
+                return TC_DISCARD;
+            }
+            if (fabs(u) > m->input_limit) {
+                tc_log(inst, TC_DISCARD, "%s: %s=%.17g %s at t=%.17g s exceeds the physical bound |%s| <= %g %s of this "
+                       "FMU; step refused, state unchanged", function, input_name(m, j), u, m->input_unit, t,
+                       input_name(m, j), m->input_limit, m->input_unit);
+                return TC_DISCARD;
+            }
+        }
+        if (h != inst->h) compute_coefficients(inst, h);
+        if (!isfinite(step_into(inst))) {
+            tc_log(inst, TC_DISCARD, "%s: the step from t=%.17g s by h=%.17g s gives non-finite outputs; step refused, "
+                   "state unchanged", function, t, h);
             return TC_DISCARD;
         }
-    }
-    if (h != inst->h) compute_coefficients(inst, h);
-    if (!isfinite(step_into(inst))) {
-        tc_log(inst, TC_DISCARD, "%s: the step from t=%.17g s by h=%.17g s gives non-finite outputs; step refused, "
-               "state unchanged", function, t, h);
-        return TC_DISCARD;
     }
     swap = inst->x;
     inst->x = inst->x_next;

@@ -12,6 +12,13 @@
  * Phi = e^{lambda h} and Gamma = (e^{lambda h} - 1)/lambda (V^-1 B) are recomputed with
  * exp, expm1, cos and sin whenever h changes.
  *
+ * A wheel-on-track model (tc_model.wheel not NULL) steps instead a wheel mass on a
+ * Hertz contact on the track's complex modal coordinates, with a first-order hold of
+ * the contact force over each internal sub-step and Newton on the contact compression
+ * (the interaction library's InteractionStepper, one contact, no suspension); its
+ * inputs are the vehicle force [N] and an extra irregularity [m], its built-in
+ * irregularity a table in distance, linearly interpolated (see tc_wheel).
+ *
  * Portable C99; no global mutable state: everything lives in a tc_instance. */
 #ifndef TRACKCORE_CORE_H
 #define TRACKCORE_CORE_H
@@ -51,6 +58,37 @@ typedef struct {
     const char *string_value; /* String parameter: its fixed value */
 } tc_variable;
 
+/* A wheel-on-track model: the track's modal coordinates z (one per conjugate pair,
+ * and the real modes) with z' = lambda z + bm F, rail displacement Re(cd z) and velocity
+ * Re(cv z) at the contact (cd, cv doubled for pairs), the wheel mass, the Hertz
+ * constant, the static load, the internal step and the built-in irregularity r(s) at
+ * s = table_start + k table_step (k < n_table), zero outside, s = speed t. */
+typedef struct {
+    int n_modes;
+    const double *lam, *bm, *cd, *cv; /* n_modes x (Re, Im) */
+    double wheel_mass;                /* [kg] */
+    double hertz_constant;            /* [N/m^1.5] */
+    double static_load;               /* [N] */
+    double static_compression;        /* (static_load / hertz_constant)^(2/3) [m] */
+    double max_step;                  /* internal step [s] */
+    double speed;                     /* [m/s] */
+    int n_table;
+    double table_start, table_step;   /* [m] */
+    const double *table;              /* [m] */
+    double force_limit;               /* |vehicle_force| bound [N] */
+    double irregularity_limit;        /* |irregularity| bound [m] */
+    double max_substeps;              /* a step needing more internal steps is refused */
+} tc_wheel;
+
+/* State values of a wheel-on-track model after the 2 n_modes modal values: the stepper's
+ * time, contact force, compression, irregularity, wheel displacement and velocity, the
+ * last irregularity input, the contact force's largest and smallest value over the
+ * last step. */
+enum { TC_W_TIME, TC_W_FORCE, TC_W_DELTA, TC_W_R, TC_W_ZW, TC_W_VW, TC_W_IRR, TC_W_FMAX, TC_W_FMIN, TC_W_EXTRA };
+/* Inputs and outputs of a wheel-on-track model. */
+enum { TC_W_IN_FORCE, TC_W_IN_IRR, TC_W_N_INPUTS };
+enum { TC_W_OUT_F, TC_W_OUT_FMAX, TC_W_OUT_FMIN, TC_W_OUT_ZW, TC_W_OUT_VW, TC_W_OUT_UR, TC_W_OUT_VR, TC_W_N_OUTPUTS };
+
 /* The exported model (constant data, generated). */
 typedef struct {
     const char *model_identifier;
@@ -67,6 +105,8 @@ typedef struct {
     const char *input_unit;         /* unit of the inputs, for messages */
     int n_variables;
     const tc_variable *variables;
+    const tc_wheel *wheel;          /* NULL: a force-in model; else n_pairs = n_real = 0 and the
+                                       state is 2 n_modes + TC_W_EXTRA values */
 } tc_model;
 
 typedef struct tc_instance tc_instance;
