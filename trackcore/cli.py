@@ -16,10 +16,14 @@ and :func:`trackcore.export.export_model`; there is no physics here.
                      [--f-max HZ] [--method reduced|full] --out DIR
     trackcore export MODEL [--param NAME=VALUE ...] [--option NAME=VALUE ...] [--fmi 2|3]
                      [--platform linux64|win64|darwin64 ...] [--f-max 2000] [--tolerance 0.01]
+                     [--wheel-on-track [--irregularity KIND --irr NAME=VALUE ...]]
                      --out X.fmu
 
 ``export`` writes a native (compiled C) co-simulation FMU of a system model with every
 parameter and option fixed at the values given; progress and the timings go to stderr.
+With ``--wheel-on-track`` the FMU holds the wheel, its Hertz contact and a built-in
+irregularity as well (inputs vehicle_force [N] and irregularity [m]); ``--param`` then
+also takes the wheel-on-track FMU's wheel, contact, speed and time_step parameters.
 
 Misuse (unknown model, parameter, option, study, load case or platform; a value outside
 its range; a problem too large for the machine; an unwritable or unsupported output
@@ -140,10 +144,19 @@ def _parser() -> _Parser:
     e.add_argument("--platform", action="extend", nargs="+", metavar="P", default=[],
                    help="binary platform(s): linux64 (default), win64, darwin64 (cross-built with ziglang); "
                         "FMI 3 also x86_64-linux, x86_64-windows, x86_64-darwin, aarch64-darwin")
-    e.add_argument("--f-max", type=float, default=2000.0,
-                   help="upper frequency [Hz] the reduced model must reproduce (default 2000)")
-    e.add_argument("--tolerance", type=float, default=0.01,
+    e.add_argument("--f-max", type=float,
+                   help="upper frequency [Hz] the reduced model must reproduce (default 2000; wheel on track: "
+                        "5000, Model 5 2000)")
+    e.add_argument("--tolerance", type=float,
                    help="relative receptance error allowed up to --f-max (default 0.01)")
+    e.add_argument("--wheel-on-track", action="store_true",
+                   help="wheel, Hertz contact and built-in irregularity inside (one-contact models): inputs "
+                        "vehicle_force [N] and irregularity [m], as the pythonfmu wheel-on-track FMU")
+    e.add_argument("--irregularity", metavar="KIND",
+                   help="with --wheel-on-track: built-in irregularity none, flat (default), rounded_flat, joint")
+    e.add_argument("--irr", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="with --wheel-on-track: the irregularity's values in SI units (length, depth, angle, "
+                        "position, input=trajectory|profile)")
     e.add_argument("--out", metavar="X.fmu", required=True, help="the FMU to write")
     return p
 
@@ -329,16 +342,30 @@ def _cmd_export(args) -> int:
 
     spec = registry.get_model(args.model)
     options = _pairs(args.option, "--option")
-    params = TrackParameters().replace(**_pairs(args.param, "--param"))
+    given = _pairs(args.param, "--param")
+    wheel = None
+    if args.wheel_on_track:
+        wheel = {k: v for k, v in given.items() if k not in TrackParameters.names()}
+        given = {k: v for k, v in given.items() if k in TrackParameters.names()}
+        if args.irregularity is not None:
+            wheel["irregularity_kind"] = args.irregularity
+        for name, value in _pairs(args.irr, "--irr").items():
+            wheel[f"irregularity_{name}"] = value
+    elif args.irregularity is not None or args.irr:
+        raise UsageError("--irregularity and --irr need --wheel-on-track")
+    params = TrackParameters().replace(**given)
     for flag, value, (lo, hi) in (("--f-max", args.f_max, REDUCTION_F_MAX_RANGE),
                                   ("--tolerance", args.tolerance, REDUCTION_TOLERANCE_RANGE)):
-        if not lo <= value <= hi:
+        if value is not None and not lo <= value <= hi:
             raise UsageError(f"{flag} {value:g} lies outside [{lo:g}, {hi:g}]")
     t0 = time.perf_counter()
     try:
         path, timing = export_model(spec.name, params, options, out=args.out, fmi_version=args.fmi,
                                     platforms=tuple(args.platform) or ("linux64",), f_max=args.f_max,
-                                    tolerance=args.tolerance, progress=_reduction_progress)
+                                    tolerance=args.tolerance,
+                                    progress=_progress if args.wheel_on_track else _reduction_progress,
+                                    interface="wheel_on_track" if args.wheel_on_track else "force_in",
+                                    wheel=wheel)
     except (ExportError, CompilerNotFoundError, BuildError) as exc:
         raise UsageError(str(exc)) from None
     except ArithmeticError as exc:     # a model that cannot be stepped in modal form

@@ -108,7 +108,8 @@ def wheel_values(model: str, wheel: Mapping[str, Any] | None = None) -> dict[str
     values = {name: v.start for name, v in variables.items()}
     for name, value in dict(wheel or {}).items():
         if name not in variables:
-            raise ExportError(f"unknown wheel-on-track parameter {name!r}; known: {', '.join(variables)}")
+            raise ExportError(f"unknown parameter {name!r} (not a track parameter, see `trackcore parameters`, nor a "
+                              f"wheel-on-track one: {', '.join(variables)})")
         v = variables[name]
         if v.type == "String":
             value = str(value)
@@ -153,7 +154,7 @@ def wheel_stepper(model: str, parameters: TrackParameters | None, options: Mappi
                   progress=None):
     """(InteractionStepper, ImpactTrack, irregularity) as the pythonfmu wheel-on-track FMU
     of ``model`` builds them from the same values (``f_max``, ``tolerance``: the band of a
-    reduced model; None for an exact one)."""
+    reduced model; None for an exact one; ``progress(str)`` hears about a reduction)."""
     spec = registry.get_model(model)
     if len(contact_suffixes(spec)) != 1:
         raise ExportError(f"model {model!r} has two contacts (a wheelset): the native wheel-on-track FMU is "
@@ -174,7 +175,7 @@ def wheel_stepper(model: str, parameters: TrackParameters | None, options: Mappi
     irregularity = _irregularity(values, vehicle.wheel_radius)
     band = {} if f_max is None else dict(f_max=f_max, tolerance=tolerance)
     track = build_track(model, parameters, dict(options or {}),
-                        progress=(lambda text: progress({"message": text})) if progress else None, **band)
+                        progress=progress, **band)
     try:
         stepper = make_stepper(track, vehicle, contact, irregularity, speed=values["speed"],
                                time_step=values["time_step"])
