@@ -4,9 +4,9 @@
  * usage: fmi2_stream_host <binary.so> <guid> <vr_in> <vr_out1,vr_out2,...> run
  *          reads "h u" per line from stdin: sets the input to u [N], steps by h [s],
  *          prints the outputs after each step (%.17g); a refused step prints "discard"
- *        fmi2_stream_host <binary.so> <guid> <vr_in[,vr_in2]> <vr_outs> bench <steps> <h>
- *          steps with u = 1e5 sin(0.01 k) N on every input: setReal + doStep + getReal per step; prints
- *          "ns_per_step <value>" (median of 5 repetitions)
+ *        fmi2_stream_host <binary.so> <guid> <vr_in[,vr_in2]> <vr_outs> bench <steps> <h> [<u0> <amp>]
+ *          steps with u = u0 + amp sin(0.01 k) (default 0 and 1e5 N) on every input: setReal + doStep +
+ *          getReal per step; prints "ns_per_step <value>" (median of 5 repetitions)
  *        fmi2_stream_host <binary.so> <guid> <vr_in> <vr_outs> abuse <vr_param> <value>
  *          wrong calls in a row, two instances, states left unfreed; prints each status;
  *          exit 0 if every status is the expected one
@@ -129,15 +129,16 @@ int main(int argc, char **argv) {
         free_instance(c);
         return 0;
     }
-    if (strcmp(argv[5], "bench") == 0 && argc == 8) {
+    if (strcmp(argv[5], "bench") == 0 && (argc == 8 || argc == 10)) {
         long steps = atol(argv[6]), k;
         double h = atof(argv[7]), us[16], y[16], times[5], sink = 0.0;
+        double u0 = argc == 10 ? atof(argv[8]) : 0.0, amp = argc == 10 ? atof(argv[9]) : 1e5;
         int rep;
         fmi2Component c = start("bench", argv[2]);
         for (rep = 0; rep < 5; rep++) {
             double t0 = now(), t = 0.0;
             for (k = 0; k < steps; k++) {
-                double u = 1e5 * sin(0.01 * (double)k);
+                double u = u0 + amp * sin(0.01 * (double)k);
                 for (j = 0; j < n_in; j++) us[j] = u;
                 set_real(c, vr_ins, n_in, us);
                 do_step(c, t, h, 1);
