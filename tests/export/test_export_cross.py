@@ -67,3 +67,32 @@ def test_cross_built_binaries_have_the_right_format_and_exports(cross_fmus, tmp_
             assert info.needed == ["/usr/lib/libSystem.B.dylib"]
         else:
             assert set(info.needed) <= {"libc.so.6", "libm.so.6"}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_cross_built_wheel_on_track_binaries(tmp_path, version):
+    """The native wheel-on-track FMU (its C core's wheel stepper) cross-builds for every
+    platform with the same format, exports and dependencies."""
+    from trackcore.export import export_model
+
+    path, _ = export_model("two_dof", out=tmp_path / f"wheel{version}.fmu", fmi_version=version,
+                           interface="wheel_on_track", model_identifier="WheelOnTwoDofTrack",
+                           platforms=tuple(EXPECTED[version]))
+    assert validate_fmu(str(path)) == []
+    with zipfile.ZipFile(path) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+        z.extractall(tmp_path)
+    assert binaries == sorted(f"binaries/{p}/WheelOnTwoDofTrack{s}" for p, (_, _, s) in EXPECTED[version].items())
+    functions = _header_functions(version)
+    for name in binaries:
+        fmt, machine, _ = EXPECTED[version][name.split("/")[1]]
+        info = inspect_binary(tmp_path / name)
+        assert (info.format, info.machine) == (fmt, machine), name
+        exports = info.exports - MACHO_LINKER_SYMBOLS if fmt == "Mach-O" else info.exports
+        assert exports == functions, (name, exports ^ functions)
+        if fmt == "PE":
+            assert all(d == "KERNEL32.dll" or d.startswith("api-ms-win-crt-") for d in info.needed), info.needed
+        elif fmt == "Mach-O":
+            assert info.needed == ["/usr/lib/libSystem.B.dylib"]
+        else:
+            assert set(info.needed) <= {"libc.so.6", "libm.so.6"}

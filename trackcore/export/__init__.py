@@ -6,7 +6,9 @@ co-simulation FMUs that need no Python in the host.
 * :func:`export_model` -- registry model + parameters -> FMU (builds and reduces it; the
   ``trackcore export`` command); :func:`export_model_versions` -- the same for FMI 2
   and 3 from one reduction; :func:`check_target` -- output, platforms and compiler
-  checked before any work;
+  checked before any work; ``export_model(..., interface="wheel_on_track")`` -- the
+  native wheel-on-track FMU (wheel, Hertz contact, built-in irregularity and track
+  inside; :mod:`trackcore.export.wheel`);
 * :mod:`trackcore.export.build` -- compilers (system ``cc``, Zig for cross-builds) and
   platforms; :mod:`trackcore.export.binaries` -- reading ELF / PE / Mach-O files.
 
@@ -17,8 +19,8 @@ The variables are the pythonfmu FMUs' (:mod:`trackcore.fmi.variables`).
 """
 from .build import BuildError, CompilerNotFoundError, find_c_compiler, resolve_platforms, zig_command
 from .fmu import DEFAULT_EXPERIMENT, DEFAULT_INPUT_LIMIT, ExportError, check_target, export_fmu
-from .model import export_model, export_model_versions, reduced_state_space
+from .model import INTERFACES, export_model, export_model_versions, reduced_state_space
 
 __all__ = ["export_fmu", "export_model", "export_model_versions", "reduced_state_space", "check_target", "ExportError", "CompilerNotFoundError",
            "BuildError", "find_c_compiler", "zig_command", "resolve_platforms", "DEFAULT_EXPERIMENT",
-           "DEFAULT_INPUT_LIMIT"]
+           "DEFAULT_INPUT_LIMIT", "INTERFACES"]
