@@ -225,7 +225,7 @@ def _export_wheel_on_track(model, parameters, options, *, outs, platforms, f_max
     track_values = parameter_values(variables, parameters, options, f_max=track.f_max, tolerance=track.tolerance)
     track_values = {k: v for k, v in track_values.items() if k not in values}
     experiment = WHEEL_EXPERIMENT if default_experiment is None else default_experiment
-    text = description if description is not None else f"Wheel, Hertz contact and irregularity on {spec.title}"
+    text = description if description is not None else f"Wheel, Hertz contact and irregularity on {spec.title}."
     paths = {version: export_fmu(
         None, variables, model_identifier=identifier, description=text, provenance=facts, out=out,
         fmi_version=version, platforms=platforms, default_experiment=experiment,

@@ -229,10 +229,13 @@ def wheel_data(stepper, track, table: IrregularityTable | None) -> WheelData:
     suspension."""
     if not isinstance(stepper.track, ModalTrack) or stepper.n_contacts != 1 or stepper.vehicle.has_suspension:
         raise ExportError("a native wheel-on-track FMU needs one contact on a modal track and no suspension")
-    t = stepper.track
+    modal = track.modal                      # the decomposition the stepper's ModalTrack steps
+    if stepper.track.eigenvalues is not modal.eigenvalues:
+        raise ExportError("the stepper's track is not the exported track's modal decomposition")
     pair = lambda a: np.ascontiguousarray(np.stack([a.real, a.imag], axis=-1).reshape(-1, 2))  # noqa: E731
     w = stepper.vehicle.static_wheel_load
-    return WheelData(lam=pair(t.eigenvalues), bm=pair(t._bm[:, 0]), cd=pair(t._cd[0]), cv=pair(t._cv[0]),
+    return WheelData(lam=pair(modal.eigenvalues), bm=pair(modal.bm[:, 0]), cd=pair(modal.cd[0]),
+                     cv=pair(modal.cv[0]),
                      wheel_mass=float(stepper.vehicle.wheel_mass), hertz_constant=float(stepper.hertz_constant),
                      static_load=float(w), static_compression=float(static_compression(w, stepper.hertz_constant)),
                      max_step=float(stepper.max_step), speed=float(stepper.speed), table=table,
