@@ -227,6 +227,36 @@ def test_c_host_without_python_gives_the_fmpy_response(wheel_fmus, tmp_path):
     assert np.array_equal(y, y_fmpy)
 
 
+def test_c_host_survives_wrong_calls_two_instances_unfreed_states(wheel_fmus, tmp_path):
+    """The C host's 'abuse' sequence (tests/fmu/native_host) on the wheel-on-track FMU:
+    every status as expected (exit 0), rollback identical; under valgrind also no leak
+    and no invalid memory access."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("needs a C compiler for the C host")
+    from fmpy import read_model_description
+
+    path = wheel_fmus("two_dof")
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path)
+    (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
+    host = tmp_path / "host"
+    subprocess.run([cc, "-std=c99", "-O2", "-o", str(host), str(HOSTS / "fmi2_stream_host.c"), "-ldl", "-lm"],
+                   check=True)
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    args = [str(host), str(binary), md.guid, str(vr["vehicle_force"]),
+            f"{vr['contact_force']},{vr['wheel_displacement']}", "abuse", str(vr["wheel_mass"]), "600"]
+    if shutil.which("valgrind"):
+        args = ["valgrind", "--quiet", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
+                "--error-exitcode=99"] + args
+    run = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "UNEXPECTED" not in run.stdout and "failures 0" in run.stdout
+    assert "rollback_identical 1" in run.stdout
+    assert "checksum mismatch" in run.stderr
+
+
 # ---------------------------------------------------------------------- failure paths (children)
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("name,bad,unit,limit", [
