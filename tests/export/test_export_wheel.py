@@ -313,7 +313,6 @@ def test_instances_in_one_process_are_independent(wheel_fmus):
 
 # ---------------------------------------------------------------------- export refusals
 @pytest.mark.parametrize("model,wheel,match", [
-    ("fe3d_rigid_sleeper", None, "two contacts"),
     ("two_dof", {"wheel_mas": 600.0}, "unknown parameter 'wheel_mas'"),
     ("two_dof", {"wheel_mass": -1.0}, r"wheel_mass=-1.0 \[kg\] lies outside"),
     ("two_dof", {"irregularity_kind": "sine"}, "sine"),

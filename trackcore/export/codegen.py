@@ -59,20 +59,26 @@ def _wheel_source(wheel) -> list[str]:
         declaration, pointer = _array(name, values)
         parts.append(declaration)
         pointers.append(pointer)
-    table = wheel.table
-    if table is not None:
-        declaration, table_pointer = _array("IRREGULARITY_TABLE", table.values)
-        parts.append(declaration)
-        n_table, start, step = table.values.size, table.start, table.step
-    else:
-        table_pointer, n_table, start, step = "NULL", 0, 0.0, 1.0
-    numbers = ", ".join(c_double(v) for v in (wheel.wheel_mass, wheel.hertz_constant, wheel.static_load,
-                                              wheel.static_compression, wheel.max_step, wheel.speed))
+    n_table, start, step, table_pointers, done = [], [], [], [], {}
+    for i, table in enumerate(list(wheel.tables) + [None] * (2 - len(wheel.tables))):
+        if table is None:
+            n_table.append(0), start.append(0.0), step.append(1.0), table_pointers.append("NULL")
+            continue
+        if id(table) not in done:
+            declaration, done[id(table)] = _array(f"IRREGULARITY_TABLE_{i}", table.values)
+            parts.append(declaration)
+        n_table.append(table.values.size), start.append(table.start), step.append(table.step)
+        table_pointers.append(done[id(table)])
+    numbers = ", ".join(c_double(v) for v in (wheel.hertz_constant, wheel.static_load, wheel.static_compression,
+                                              wheel.max_step, wheel.speed))
+    minv = ", ".join(c_double(v) for v in np.asarray(wheel.minv, dtype=float).ravel())
     parts.append(
         "static const tc_wheel WHEEL = {\n"
-        f"    {wheel.n_modes}, {', '.join(pointers)},\n"
+        f"    {wheel.n_contacts}, {wheel.n_modes}, {', '.join(pointers)},\n"
+        f"    {c_double(wheel.wheel_mass)}, {{{minv}}},\n"
         f"    {numbers},\n"
-        f"    {n_table}, {c_double(start)}, {c_double(step)}, {table_pointer},\n"
+        f"    {{{n_table[0]}, {n_table[1]}}}, {{{c_double(start[0])}, {c_double(start[1])}}}, "
+        f"{{{c_double(step[0])}, {c_double(step[1])}}}, {{{table_pointers[0]}, {table_pointers[1]}}},\n"
         f"    {c_double(wheel.force_limit)}, {c_double(wheel.irregularity_limit)}, {c_double(wheel.max_substeps)}\n"
         "};\n")
     return parts

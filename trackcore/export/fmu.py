@@ -95,15 +95,17 @@ def _summary(provenance: Mapping[str, Any], n_states: int, version: str, wheel=N
     if wheel is None:
         parts.append(f"{n_states} states, exact zero-order-hold stepping in real modal form")
     else:
-        parts.append(f"wheel on track: a wheel of {wheel.wheel_mass:g} kg on a Hertz contact "
+        what = "a wheel" if wheel.n_contacts == 1 else "a rigid wheelset (two wheels)"
+        parts.append(f"wheel on track: {what} of {wheel.wheel_mass:g} kg per wheel on a Hertz contact "
                      f"(C_H = {wheel.hertz_constant:.6g} N/m^1.5) on the {n_states}-state track, stepped inside at "
                      f"internal steps of at most {wheel.max_step:g} s (first-order hold of the contact force, exact "
                      f"modal track, Newton on the contact compression, exact loss of contact); speed "
                      f"{wheel.speed:g} m/s; built-in irregularity "
-                     + ("none" if wheel.table is None else
-                        f"tabulated at {wheel.table.values.size} points {wheel.table.step:.4g} m apart from "
-                        f"{wheel.table.start:g} m, linearly interpolated (max. interpolation error "
-                        f"{wheel.table.max_error:.2g} m)"))
+                     + ", ".join(f"{side}none" if t is None else
+                                 f"{side}tabulated at {t.values.size} points {t.step:.4g} m apart from {t.start:g} m, "
+                                 f"linearly interpolated (max. interpolation error {t.max_error:.2g} m)"
+                                 for side, t in zip(("", "right: ") if wheel.n_contacts == 1 else
+                                                    ("left: ", "right: "), wheel.tables)))
     red = provenance.get("reduction") or {}
     if red.get("reduced"):
         text = f"reduced from {red.get('n_dofs_full', '?')} dofs for {red.get('f_min', 10.0):g}-{red.get('f_max'):g} Hz"
@@ -294,10 +296,16 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
         n_states = modal.n_states
     else:
         limited = list(records)
-        core_inputs = ("vehicle_force", "irregularity")
+        inputs = [v.name for v in records if v.causality == "input"]
+        sides = [n[len("vehicle_force"):] for n in inputs if n.startswith("vehicle_force")]
+        if len(sides) != wheel.n_contacts:
+            raise ExportError(f"the variables' inputs {inputs} do not give one vehicle_force per contact "
+                              f"({wheel.n_contacts})")
+        core_inputs = [f"vehicle_force{s}" for s in sides] + [f"irregularity{s}" for s in sides]
+        core_outputs = [f"{o}{s}" for o in WHEEL_OUTPUT_ORDER for s in sides]
         modal = RealModalForm(np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros((0, 7, 2)), np.zeros(0),
-                              np.zeros((0, len(core_inputs))), np.zeros((0, len(WHEEL_OUTPUT_ORDER))), 1.0)
-        starts, table = _starts_and_table(limited, core_inputs, WHEEL_OUTPUT_ORDER, wheel.n_track_states,
+                              np.zeros((0, len(core_inputs))), np.zeros((0, len(core_outputs))), 1.0)
+        starts, table = _starts_and_table(limited, core_inputs, core_outputs, wheel.n_track_states,
                                           dict(parameter_values or {}), fmi_version)
         n_states = wheel.n_track_states
 
@@ -305,10 +313,11 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
                     modal.real_lambda.tobytes(), modal.real_b.tobytes(), modal.real_c.tobytes()]
     if wheel is not None:
         modal_arrays += [wheel.lam.tobytes(), wheel.bm.tobytes(), wheel.cd.tobytes(), wheel.cv.tobytes(),
+                         np.asarray(wheel.minv, dtype=float).tobytes(),
                          np.array([wheel.wheel_mass, wheel.hertz_constant, wheel.static_load, wheel.static_compression,
-                                   wheel.max_step, wheel.speed, wheel.force_limit, wheel.irregularity_limit]).tobytes(),
-                         b"" if wheel.table is None else np.concatenate(
-                             [[wheel.table.start, wheel.table.step], wheel.table.values]).tobytes()]
+                                   wheel.max_step, wheel.speed, wheel.force_limit, wheel.irregularity_limit]).tobytes()]
+        modal_arrays += [b"" if t is None else np.concatenate([[t.start, t.step], t.values]).tobytes()
+                         for t in wheel.tables]
     fingerprint = int.from_bytes(_digest(*modal_arrays, table, float(input_limit))[:8], "little")
     token_digest = _digest(*modal_arrays, table, float(input_limit), model_identifier, fmi_version,
                            dict(provenance), experiment, [t.folder for t in targets])
@@ -331,13 +340,17 @@ def export_fmu(state_space, variables: Sequence, *, model_identifier: str, descr
             eigenvector_condition=None, input_limit={"vehicle_force": wheel.force_limit,
                                                      "irregularity": wheel.irregularity_limit},
             input_limit_unit={"vehicle_force": "N", "irregularity": "m"},
-            stepper="wheel on track: the interaction library's InteractionStepper in C (one contact, no "
-                    "suspension): internal steps h/ceil(h/max_step), exact modal track with a first-order hold of "
+            stepper="wheel on track: the interaction library's InteractionStepper in C (a wheel or a rigid "
+                    "wheelset, no suspension; a wheelset's two contacts by Gauss-Seidel sweeps): internal steps h/ceil(h/max_step), exact modal track with a first-order hold of "
                     "the contact force, exact free wheel mass, Newton on the Hertz compression, exact loss of "
                     "contact; vehicle force held, irregularity input ramped over the step",
-            wheel={"wheel_mass": wheel.wheel_mass, "hertz_constant": wheel.hertz_constant,
-                   "static_load": wheel.static_load, "static_compression": wheel.static_compression,
-                   "max_step": wheel.max_step, "speed": wheel.speed},
+            wheel={"n_contacts": wheel.n_contacts, "wheel_mass": wheel.wheel_mass,
+                   "inverse_mass_matrix": np.asarray(wheel.minv).tolist() if wheel.n_contacts == 2 else None,
+                   "hertz_constant": wheel.hertz_constant, "static_load": wheel.static_load,
+                   "static_compression": wheel.static_compression, "max_step": wheel.max_step, "speed": wheel.speed},
+            irregularity_tables=[None if t is None else {
+                "start_m": t.start, "step_m": t.step, "points": int(t.values.size),
+                "max_interpolation_error_m": t.max_error} for t in wheel.tables],
             irregularity_table=None if wheel.table is None else {
                 "start_m": wheel.table.start, "step_m": wheel.table.step, "points": int(wheel.table.values.size),
                 "interpolation": "linear in distance, zero outside",

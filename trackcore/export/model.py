@@ -208,11 +208,15 @@ def _export_wheel_on_track(model, parameters, options, *, outs, platforms, f_max
         check_target(out, fmi_version=version, platforms=platforms, model_identifier=identifier, compiler=compiler)
     values = wheel_values(model, wheel)
     t0 = time.perf_counter()
-    stepper, track, irregularity = single_blas_thread(wheel_stepper)(model, parameters, options, values,
-                                                                     progress=progress, **band)
+    stepper, track, irregularities = single_blas_thread(wheel_stepper)(model, parameters, options, values,
+                                                                       progress=progress, **band)
     t1 = time.perf_counter()
-    table = irregularity_table(irregularity)
-    data = wheel_data(stepper, track, table)
+    tables = {}
+    for irregularity in irregularities:           # one table per distinct irregularity
+        if id(irregularity) not in tables:
+            tables[id(irregularity)] = irregularity_table(irregularity)
+    data = wheel_data(stepper, track, [tables[id(r)] for r in irregularities])
+    irregularity = next((r for r in irregularities if r is not None), None)
     facts = provenance(model, parameters, options, track.state_space, f_max=track.f_max, tolerance=track.tolerance)
     if not band:
         facts["reduction"].update(f_max=None, tolerance=None)

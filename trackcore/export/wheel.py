@@ -8,7 +8,8 @@ the track's complex modal data, the wheel mass, the Hertz constant, the static l
 compression, the internal step, the speed.  The built-in irregularity becomes a table of
 the library's r(s) sampled in distance (:func:`irregularity_table`), linearly
 interpolated in C (:func:`table_irregularity` is the same interpolation in numpy).
-Single-contact models only (Models 1, 2 and 5).  Details: ``docs/export.md``.
+A wheel on the half-track models (1, 2, 5), a rigid wheelset on the two-rail models
+(3, 4).  Details: ``docs/export.md``.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from ..fmi.variables import (
     IRREGULARITY_INPUT_LIMIT,
     IRREGULARITY_INPUTS,
     IRREGULARITY_PARAMETERS,
+    IRREGULARITY_SIDES,
     WHEEL_IRREGULARITY_KINDS,
     contact_suffixes,
     wheel_on_track_variables,
@@ -42,8 +44,13 @@ __all__ = ["WheelData", "IrregularityTable", "wheel_values", "wheel_stepper", "w
 #: interpolation error ~3e-11 m), and the most intervals a table may have.
 TABLE_STEP = 1.0e-5
 MAX_TABLE_INTERVALS = 200_000
-#: State values of the C core after the modal coordinates (TC_W_EXTRA in trackcore_core.h).
-WHEEL_EXTRA_STATES = 9
+#: State values of the C core after the modal coordinates, per contact and in all
+#: (TC_W_PER_CONTACT, TC_W_EXTRA(nc) in trackcore_core.h).
+WHEEL_STATES_PER_CONTACT = 8
+
+
+def WHEEL_EXTRA_STATES(n_contacts: int) -> int:  # noqa: N802 (the C macro's name)
+    return 1 + WHEEL_STATES_PER_CONTACT * n_contacts
 #: Default experiment of a wheel-on-track FMU (the pythonfmu one's).
 WHEEL_EXPERIMENT = {"start_time": 0.0, "stop_time": 0.1, "step_size": 1e-3}
 
@@ -62,22 +69,25 @@ class IrregularityTable:
 @dataclass(frozen=True)
 class WheelData:
     """What the C core of a wheel-on-track FMU steps (see ``tc_wheel`` in
-    trackcore_core.h): complex modal data (n_modes, 2) = (Re, Im) of the eigenvalues
-    [1/s], V^-1 B [1/(N s)...], the displacement and velocity rows at the contact; the
-    wheel and contact; the internal step [s], speed [m/s], irregularity table; the
-    track's state-space order ``n_track_states``."""
+    trackcore_core.h): complex modal data as (Re, Im) pairs -- eigenvalues (n_modes, 2)
+    [1/s], V^-1 B (n_modes, n_contacts, 2), the displacement and velocity rows at the
+    contacts (n_contacts, n_modes, 2); the wheel mass [kg] and, for a wheelset, the
+    inverse mass matrix of the wheel displacements ``minv`` (2, 2) [1/kg]; the contact;
+    the internal step [s], speed [m/s], one irregularity table per contact (or None);
+    the track's state-space order ``n_track_states``."""
 
     lam: np.ndarray
     bm: np.ndarray
     cd: np.ndarray
     cv: np.ndarray
+    minv: np.ndarray
     wheel_mass: float
     hertz_constant: float
     static_load: float
     static_compression: float
     max_step: float
     speed: float
-    table: IrregularityTable | None
+    tables: tuple
     n_track_states: int
     force_limit: float = WHEEL_FORCE_LIMIT
     irregularity_limit: float = IRREGULARITY_INPUT_LIMIT
@@ -88,9 +98,18 @@ class WheelData:
         return self.lam.shape[0]
 
     @property
+    def n_contacts(self) -> int:
+        return self.bm.shape[1]
+
+    @property
     def n_states(self) -> int:
         """Doubles of the C state (modal coordinates as Re, Im, and the extras)."""
-        return 2 * self.n_modes + WHEEL_EXTRA_STATES
+        return 2 * self.n_modes + WHEEL_EXTRA_STATES(self.n_contacts)
+
+    @property
+    def table(self) -> IrregularityTable | None:
+        """The first built-in irregularity table (None: none on any contact)."""
+        return next((t for t in self.tables if t is not None), None)
 
 
 def _own_parameters(model: str) -> list:
@@ -124,7 +143,9 @@ def wheel_values(model: str, wheel: Mapping[str, Any] | None = None) -> dict[str
                                   f"[{v.min}, {v.max}]")
         values[name] = value
     for name, choices in (("irregularity_kind", WHEEL_IRREGULARITY_KINDS),
-                          ("irregularity_input", IRREGULARITY_INPUTS)):
+                          ("irregularity_input", IRREGULARITY_INPUTS), ("irregularity_side", IRREGULARITY_SIDES)):
+        if name not in values:
+            continue
         if values[name] not in choices:
             raise ExportError(f"{name} must be one of {', '.join(choices)}, got {values[name]!r}")
     return values
@@ -152,15 +173,12 @@ def _irregularity(values: Mapping[str, Any], wheel_radius: float):
 def wheel_stepper(model: str, parameters: TrackParameters | None, options: Mapping | None,
                   values: Mapping[str, Any], *, f_max: float | None = None, tolerance: float | None = None,
                   progress=None):
-    """(InteractionStepper, ImpactTrack, irregularity) as the pythonfmu wheel-on-track FMU
-    of ``model`` builds them from the same values (``f_max``, ``tolerance``: the band of a
-    reduced model; None for an exact one; ``progress(str)`` hears about a reduction)."""
+    """(InteractionStepper, ImpactTrack, irregularities per contact) as the pythonfmu
+    wheel-on-track FMU of ``model`` builds them from the same values (``f_max``,
+    ``tolerance``: the band of a reduced model; None for an exact one; ``progress(str)``
+    hears about a reduction)."""
     spec = registry.get_model(model)
-    if len(contact_suffixes(spec)) != 1:
-        raise ExportError(f"model {model!r} has two contacts (a wheelset): the native wheel-on-track FMU is "
-                          "available for the one-contact models only (" + ", ".join(
-                              m for m in registry.MODELS if registry.get_model(m).is_system
-                              and len(contact_suffixes(registry.get_model(m))) == 1) + ")")
+    n_contacts = len(contact_suffixes(spec))
     parameters = parameters or TrackParameters()
     try:
         parameters.require_viscous("a trackcore FMU")
@@ -173,6 +191,12 @@ def wheel_stepper(model: str, parameters: TrackParameters | None, options: Mappi
     except ParameterError as exc:
         raise ExportError(str(exc)) from None
     irregularity = _irregularity(values, vehicle.wheel_radius)
+    if n_contacts == 2:
+        side = values.get("irregularity_side", "both")
+        irregularity = {"both": [irregularity, irregularity], "left": [irregularity, None],
+                        "right": [None, irregularity]}[side]
+    else:
+        irregularity = [irregularity]
     band = {} if f_max is None else dict(f_max=f_max, tolerance=tolerance)
     track = build_track(model, parameters, dict(options or {}),
                         progress=progress, **band)
@@ -224,20 +248,26 @@ def table_irregularity(table: IrregularityTable | None):
     return r
 
 
-def wheel_data(stepper, track, table: IrregularityTable | None) -> WheelData:
-    """The :class:`WheelData` of a one-contact InteractionStepper on a ModalTrack without
-    suspension."""
-    if not isinstance(stepper.track, ModalTrack) or stepper.n_contacts != 1 or stepper.vehicle.has_suspension:
-        raise ExportError("a native wheel-on-track FMU needs one contact on a modal track and no suspension")
+def wheel_data(stepper, track, tables) -> WheelData:
+    """The :class:`WheelData` of an InteractionStepper (one or two contacts) on a
+    ModalTrack without suspension; ``tables``: the irregularity table per contact."""
+    if not isinstance(stepper.track, ModalTrack) or stepper.n_contacts not in (1, 2) or \
+            stepper.vehicle.has_suspension:
+        raise ExportError("a native wheel-on-track FMU needs one or two contacts on a modal track and no "
+                          "suspension")
     modal = track.modal                      # the decomposition the stepper's ModalTrack steps
     if stepper.track.eigenvalues is not modal.eigenvalues:
         raise ExportError("the stepper's track is not the exported track's modal decomposition")
     pair = lambda a: np.ascontiguousarray(np.stack([a.real, a.imag], axis=-1).reshape(-1, 2))  # noqa: E731
     w = stepper.vehicle.static_wheel_load
-    return WheelData(lam=pair(modal.eigenvalues), bm=pair(modal.bm[:, 0]), cd=pair(modal.cd[0]),
-                     cv=pair(modal.cv[0]),
+    nc = stepper.n_contacts
+    stack = lambda a: np.ascontiguousarray(np.stack([a.real, a.imag], axis=-1))  # noqa: E731
+    spacing = track.params.rail_gauge_spacing if nc == 2 else None     # as make_stepper
+    minv = np.linalg.inv(stepper.vehicle.model(nc, spacing).mass) if nc == 2 else np.zeros((2, 2))
+    return WheelData(lam=pair(modal.eigenvalues), bm=stack(modal.bm), cd=stack(modal.cd), cv=stack(modal.cv),
+                     minv=np.ascontiguousarray(minv),
                      wheel_mass=float(stepper.vehicle.wheel_mass), hertz_constant=float(stepper.hertz_constant),
                      static_load=float(w), static_compression=float(static_compression(w, stepper.hertz_constant)),
-                     max_step=float(stepper.max_step), speed=float(stepper.speed), table=table,
+                     max_step=float(stepper.max_step), speed=float(stepper.speed), tables=tuple(tables),
                      n_track_states=int(track.n_states))
 

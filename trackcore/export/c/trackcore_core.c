@@ -97,8 +97,11 @@ static void complex_divide(double a, double b, double c, double d, double *re, d
 
 static size_t pair_stride(const tc_model *m) { return 2 + 2 * (size_t)m->n_inputs; }
 static size_t real_stride(const tc_model *m) { return 1 + (size_t)m->n_inputs; }
+/* Wheel-on-track coefficients per mode: Re, Im Phi, then per contact Re, Im GD and Re, Im
+ * G1; after the modes the rail compliances s1[a][b] = Re(cd_a . G1_b) [m/N]. */
+static size_t wheel_stride(const tc_wheel *w) { return 2 + 4 * (size_t)w->n_contacts; }
 static size_t coef_size(const tc_model *m) {
-    if (m->wheel != NULL) return 6 * (size_t)m->wheel->n_modes + 1;
+    if (m->wheel != NULL) return wheel_stride(m->wheel) * (size_t)m->wheel->n_modes + 4;
     return (size_t)m->n_pairs * pair_stride(m) + (size_t)m->n_real * real_stride(m);
 }
 
@@ -217,31 +220,37 @@ static void cmul(double a, double b, double c, double d, double *re, double *im)
     *im = a * d + b * c;
 }
 
-/* The built-in irregularity [m] at distance s [m]: linear interpolation of the table,
- * zero outside it. */
-static double wheel_table(const tc_wheel *w, double s) {
+/* Offset of per-contact state value q of contact i among the extras. */
+#define WX(q, i) (1 + (q) * nc + (i))
+
+/* The built-in irregularity [m] of contact i at distance s [m]: linear interpolation of
+ * its table, zero outside it. */
+static double wheel_table(const tc_wheel *w, int i, double s) {
     double u, frac;
     long k;
-    if (w->n_table < 2) return 0.0;
-    u = (s - w->table_start) / w->table_step;
-    if (!(u > 0.0 && u < (double)(w->n_table - 1))) return 0.0;
+    const double *t = w->table[i];
+    if (w->n_table[i] < 2) return 0.0;
+    u = (s - w->table_start[i]) / w->table_step[i];
+    if (!(u > 0.0 && u < (double)(w->n_table[i] - 1))) return 0.0;
     k = (long)floor(u);
-    if (k > w->n_table - 2) k = w->n_table - 2;
+    if (k > w->n_table[i] - 2) k = w->n_table[i] - 2;
     frac = u - (double)k;
-    return w->table[k] + frac * (w->table[k + 1] - w->table[k]);
+    return t[k] + frac * (t[k + 1] - t[k]);
 }
 
-/* First-order-hold coefficients of every mode for the internal step hs: per mode Phi,
- * GD = g0 bm - G1, G1 = g1 bm (Re, Im each), with phi = e^x, g0 = hs (e^x - 1)/x,
- * g1 = hs (e^x - 1 - x)/x^2, x = lambda hs (series for |x| < 1e-2); then the rail
- * compliance s1 = Re(cd . G1) [m/N]. */
+
+/* First-order-hold coefficients of every mode for the internal step hs: Phi = e^x,
+ * GD = g0 bm - G1, G1 = g1 bm with g0 = hs (e^x - 1)/x, g1 = hs (e^x - 1 - x)/x^2,
+ * x = lambda hs (series for |x| < 1e-2, as the library). */
 static void wheel_coefficients(tc_instance *inst, double hs) {
     const tc_wheel *w = inst->model->wheel;
-    double *cf = inst->coef, s1 = 0.0;
-    int k;
-    for (k = 0; k < w->n_modes; k++, cf += 6) {
+    const int nc = w->n_contacts, nm = w->n_modes;
+    const size_t stride = wheel_stride(w);
+    double *cf = inst->coef, *s1 = inst->coef + (size_t)nm * stride;
+    int k, a, b;
+    for (a = 0; a < nc * nc; a++) s1[a] = 0.0;
+    for (k = 0; k < nm; k++, cf += stride) {
         const double xr = w->lam[2 * k] * hs, xi = w->lam[2 * k + 1] * hs;
-        const double br = w->bm[2 * k], bi = w->bm[2 * k + 1];
         double e = exp(xr), g0r, g0i, g1r, g1i, tr, ti;
         if (hypot(xr, xi) < 1e-2) {
             /* s0 = 1 + x (1/2 + x (1/6 + x (1/24 + x (1/120 + x / 720)))), s1 likewise */
@@ -266,13 +275,19 @@ static void wheel_coefficients(tc_instance *inst, double hs) {
         g0r *= hs; g0i *= hs; g1r *= hs; g1i *= hs;
         cf[0] = e * cos(xi);
         cf[1] = e * sin(xi);
-        cmul(g1r, g1i, br, bi, &cf[4], &cf[5]);
-        cmul(g0r, g0i, br, bi, &tr, &ti);
-        cf[2] = tr - cf[4];
-        cf[3] = ti - cf[5];
-        s1 += w->cd[2 * k] * cf[4] - w->cd[2 * k + 1] * cf[5];
+        for (b = 0; b < nc; b++) {
+            const double br = w->bm[2 * (k * nc + b)], bi = w->bm[2 * (k * nc + b) + 1];
+            double *q = cf + 2 + 4 * b;
+            cmul(g1r, g1i, br, bi, &q[2], &q[3]);
+            cmul(g0r, g0i, br, bi, &tr, &ti);
+            q[0] = tr - q[2];
+            q[1] = ti - q[3];
+            for (a = 0; a < nc; a++) {
+                const double *c = w->cd + 2 * ((size_t)a * nm + k);
+                s1[a * nc + b] += c[0] * q[2] - c[1] * q[3];
+            }
+        }
     }
-    cf[0] = s1;
     inst->h = hs;
 }
 
@@ -293,59 +308,232 @@ static double wheel_newton(double d0, double g, double c, double guess) {
     return -1.0;
 }
 
-static void wheel_outputs(const tc_model *m, const double *x, double *y) {
-    const tc_wheel *w = m->wheel;
-    const double *e = x + 2 * w->n_modes;
-    double ur = 0.0, vr = 0.0;
-    int k;
-    for (k = 0; k < w->n_modes; k++) {
-        ur += w->cd[2 * k] * x[2 * k] - w->cd[2 * k + 1] * x[2 * k + 1];
-        vr += w->cv[2 * k] * x[2 * k] - w->cv[2 * k + 1] * x[2 * k + 1];
+/* Two coupled contacts, delta_i = d_i - sum_j g_ij F_j, F = C delta^1.5 (delta > 0):
+ * Gauss-Seidel sweeps of the scalar solve from the last compressions (the library's
+ * solve_contact); 0, or -1 without convergence. */
+static int wheel_contacts2(const double d[2], const double g[4], double c, double delta[2], double f[2]) {
+    double gs[2], ff[2], dd[2], dmax = d[0] > d[1] ? d[0] : d[1];
+    const double scale = 1e-13 * fmax(fabs(c) * pow(fmax(dmax, 0.0), 1.5), 1.0);
+    int i, sweep;
+    for (i = 0; i < 2; i++) {
+        gs[i] = delta[i];
+        ff[i] = gs[i] > 0.0 ? c * gs[i] * sqrt(gs[i]) : 0.0;
+        dd[i] = d[i];
     }
-    y[TC_W_OUT_F] = e[TC_W_FORCE];
-    y[TC_W_OUT_FMAX] = e[TC_W_FMAX];
-    y[TC_W_OUT_FMIN] = e[TC_W_FMIN];
-    y[TC_W_OUT_ZW] = e[TC_W_ZW];
-    y[TC_W_OUT_VW] = e[TC_W_VW];
-    y[TC_W_OUT_UR] = ur;
-    y[TC_W_OUT_VR] = vr;
+    for (sweep = 0; sweep < 200; sweep++) {
+        double change = 0.0;
+        for (i = 0; i < 2; i++) {
+            const int j = 1 - i;
+            const double di = d[i] - (0.0 + g[2 * i + j] * ff[j]);
+            double x, fi;
+            if (di > 0.0) {
+                x = wheel_newton(di, g[2 * i + i], c, (0.0 < gs[i] && gs[i] < di) ? gs[i] : di);
+                if (x < 0.0) return -1;
+                fi = c * x * sqrt(x);
+                gs[i] = x;
+            } else {
+                x = di;
+                fi = 0.0;
+            }
+            change = fmax(change, fabs(fi - ff[i]));
+            ff[i] = fi;
+            dd[i] = x;
+        }
+        if (change <= scale) {
+            for (i = 0; i < 2; i++) {
+                f[i] = ff[i];
+                delta[i] = dd[i];
+            }
+            return 0;
+        }
+    }
+    return -1;
 }
 
-/* Static equilibrium under the static load at t = 0: z = -bm W / lambda, contact force
- * W, compression (W / C_H)^(2/3), wheel at u_rail + delta - r(0), at rest. */
+static void wheel_outputs(const tc_model *m, const double *x, double *y) {
+    const tc_wheel *w = m->wheel;
+    const int nc = w->n_contacts, nm = w->n_modes;
+    const double *e = x + 2 * nm;
+    int i, k;
+    for (i = 0; i < nc; i++) {
+        const double *cd = w->cd + 2 * (size_t)i * nm, *cv = w->cv + 2 * (size_t)i * nm;
+        double ur = 0.0, vr = 0.0;
+        for (k = 0; k < nm; k++) {
+            ur += cd[2 * k] * x[2 * k] - cd[2 * k + 1] * x[2 * k + 1];
+            vr += cv[2 * k] * x[2 * k] - cv[2 * k + 1] * x[2 * k + 1];
+        }
+        y[TC_W_OUT_F * nc + i] = e[WX(TC_W_FORCE, i)];
+        y[TC_W_OUT_FMAX * nc + i] = e[WX(TC_W_FMAX, i)];
+        y[TC_W_OUT_FMIN * nc + i] = e[WX(TC_W_FMIN, i)];
+        y[TC_W_OUT_ZW * nc + i] = e[WX(TC_W_ZW, i)];
+        y[TC_W_OUT_VW * nc + i] = e[WX(TC_W_VW, i)];
+        y[TC_W_OUT_UR * nc + i] = ur;
+        y[TC_W_OUT_VR * nc + i] = vr;
+    }
+}
+
+/* Static equilibrium under the static load on every wheel at t = 0: z = -bm W / lambda,
+ * contact forces W, compressions (W / C_H)^(2/3), wheels at u_rail + delta - r(0), at rest. */
 static void wheel_rest(const tc_model *m, double *x) {
     const tc_wheel *w = m->wheel;
-    double *e = x + 2 * w->n_modes, ur = 0.0;
-    int k;
-    for (k = 0; k < w->n_modes; k++) {
-        complex_divide(-(w->bm[2 * k] * w->static_load), -(w->bm[2 * k + 1] * w->static_load), w->lam[2 * k],
-                       w->lam[2 * k + 1], &x[2 * k], &x[2 * k + 1]);
-        ur += w->cd[2 * k] * x[2 * k] - w->cd[2 * k + 1] * x[2 * k + 1];
+    const int nc = w->n_contacts, nm = w->n_modes;
+    double *e = x + 2 * nm;
+    int i, k;
+    for (k = 0; k < nm; k++) {
+        double br = 0.0, bi = 0.0;
+        for (i = 0; i < nc; i++) {
+            br += w->bm[2 * (k * nc + i)] * w->static_load;
+            bi += w->bm[2 * (k * nc + i) + 1] * w->static_load;
+        }
+        complex_divide(-br, -bi, w->lam[2 * k], w->lam[2 * k + 1], &x[2 * k], &x[2 * k + 1]);
     }
-    e[TC_W_TIME] = 0.0;
-    e[TC_W_FORCE] = w->static_load;
-    e[TC_W_DELTA] = w->static_compression;
-    e[TC_W_R] = wheel_table(w, 0.0);
-    e[TC_W_ZW] = ur + w->static_compression - e[TC_W_R];
-    e[TC_W_VW] = 0.0;
-    e[TC_W_IRR] = 0.0;
-    e[TC_W_FMAX] = w->static_load;
-    e[TC_W_FMIN] = w->static_load;
+    e[0] = 0.0;
+    for (i = 0; i < nc; i++) {
+        const double *cd = w->cd + 2 * (size_t)i * nm;
+        double ur = 0.0;
+        for (k = 0; k < nm; k++) ur += cd[2 * k] * x[2 * k] - cd[2 * k + 1] * x[2 * k + 1];
+        e[WX(TC_W_FORCE, i)] = w->static_load;
+        e[WX(TC_W_DELTA, i)] = w->static_compression;
+        e[WX(TC_W_R, i)] = wheel_table(w, i, 0.0);
+        e[WX(TC_W_ZW, i)] = ur + w->static_compression - e[WX(TC_W_R, i)];
+        e[WX(TC_W_VW, i)] = 0.0;
+        e[WX(TC_W_IRR, i)] = 0.0;
+        e[WX(TC_W_FMAX, i)] = w->static_load;
+        e[WX(TC_W_FMIN, i)] = w->static_load;
+    }
+}
+
+/* One internal step of a single wheel (the library's _fast_single). */
+static int wheel_substep1(const tc_wheel *w, const double *cf, double *z, double s1, double hs, double uw, double r,
+                          double *f, double *delta, double *x0, double *x1) {
+    const int nm = w->n_modes;
+    const double c = w->hertz_constant, m = w->wheel_mass;
+    /* the free wheel mass over hs (exact): contact force F up, vehicle force W down */
+    const double a0 = -(hs * hs / (3.0 * m)), a1 = -(hs / (2.0 * m));
+    const double b0 = -(hs * hs / (6.0 * m)), b1 = -(hs / (2.0 * m));
+    const double g = s1 - b0;
+    double ur = 0.0, xf0, xf1, d0, fv = *f;
+    const double *q = cf;
+    int k;
+    for (k = 0; k < nm; k++, q += 6) {
+        const double zr = z[2 * k], zi = z[2 * k + 1];
+        double nr = q[0] * zr - q[1] * zi, ni = q[0] * zi + q[1] * zr;
+        if (fv != 0.0) {
+            nr += q[2] * fv;
+            ni += q[3] * fv;
+        }
+        z[2 * k] = nr;
+        z[2 * k + 1] = ni;
+        ur += w->cd[2 * k] * nr - w->cd[2 * k + 1] * ni;
+    }
+    xf0 = a0 * fv + hs * hs / (2.0 * m) * uw + *x0 + hs * *x1;
+    xf1 = a1 * fv + hs / m * uw + *x1;
+    d0 = xf0 - ur + r;
+    if (d0 > 0.0) {
+        if (!(g > 0.0)) return -1;
+        *delta = wheel_newton(d0, g, c, *delta);
+        if (*delta < 0.0) return -1;
+        fv = c * *delta * sqrt(*delta);
+        q = cf;
+        for (k = 0; k < nm; k++, q += 6) {
+            z[2 * k] += q[4] * fv;
+            z[2 * k + 1] += q[5] * fv;
+        }
+    } else {
+        fv = 0.0;
+        *delta = d0;
+    }
+    *x0 = xf0 + b0 * fv;
+    *x1 = xf1 + b1 * fv;
+    *f = fv;
+    return 0;
+}
+
+/* One internal step of a wheelset (the library's _fast_steps for two contacts): vehicle
+ * state x = (z_l, z_r, v_l, v_r), free rigid wheelset with inverse mass matrix minv. */
+static int wheel_substep2(const tc_wheel *w, const double *cf, double *z, const double *s1, double hs,
+                          const double uw[2], const double r[2], double f[2], double delta[2], double x[4]) {
+    const int nm = w->n_modes;
+    const size_t stride = wheel_stride(w);
+    const double *mi = w->minv;
+    double P[4][4], gd[4][2], g1[4][2], c0[4], xf[4], ur[2] = {0.0, 0.0}, d0[2], gw[4], fn[2];
+    const double *q;
+    int i, k;
+    /* P = [[I, hs I], [0, I]]; contact columns of G0 - G1 and G1, the vehicle force's of G0 */
+    for (i = 0; i < 4; i++)
+        for (k = 0; k < 4; k++) P[i][k] = (i == k) ? 1.0 : (k == i + 2 ? hs : 0.0);
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < 2; k++) {
+            const double v = mi[2 * i + k];
+            gd[i][k] = -(hs * hs / 3.0) * v;
+            gd[2 + i][k] = -(hs / 2.0) * v;
+            g1[i][k] = -(hs * hs / 6.0) * v;
+            g1[2 + i][k] = -(hs / 2.0) * v;
+        }
+    for (i = 0; i < 2; i++) {
+        c0[i] = 0.0 + (hs * hs / 2.0) * mi[2 * i] * uw[0] + (hs * hs / 2.0) * mi[2 * i + 1] * uw[1];
+        c0[2 + i] = 0.0 + hs * mi[2 * i] * uw[0] + hs * mi[2 * i + 1] * uw[1];
+    }
+    for (i = 0; i < 2; i++)
+        for (k = 0; k < 2; k++) gw[2 * i + k] = s1[2 * i + k] - g1[i][k];
+    q = cf;
+    for (k = 0; k < nm; k++, q += stride) {
+        const double zr = z[2 * k], zi = z[2 * k + 1];
+        double nr = q[0] * zr - q[1] * zi, ni = q[0] * zi + q[1] * zr;
+        if (f[0] != 0.0) {
+            nr += q[2] * f[0];
+            ni += q[3] * f[0];
+        }
+        if (f[1] != 0.0) {
+            nr += q[6] * f[1];
+            ni += q[7] * f[1];
+        }
+        z[2 * k] = nr;
+        z[2 * k + 1] = ni;
+    }
+    for (i = 0; i < 2; i++) {
+        const double *cd = w->cd + 2 * (size_t)i * nm;
+        for (k = 0; k < nm; k++) ur[i] += cd[2 * k] * z[2 * k] - cd[2 * k + 1] * z[2 * k + 1];
+    }
+    for (i = 0; i < 4; i++) {
+        double acc = 0.0, acf = 0.0;
+        for (k = 0; k < 4; k++) acc += P[i][k] * x[k];
+        for (k = 0; k < 2; k++) acf += gd[i][k] * f[k];
+        xf[i] = acc + acf + c0[i];
+    }
+    for (i = 0; i < 2; i++) d0[i] = xf[i] - ur[i] + r[i];
+    if (!(gw[0] > 0.0 && gw[3] > 0.0)) return -1;
+    fn[0] = fn[1] = 0.0;
+    if (wheel_contacts2(d0, gw, w->hertz_constant, delta, fn) != 0) return -1;
+    q = cf;
+    for (k = 0; k < nm; k++, q += stride) {
+        if (fn[0] != 0.0) {
+            z[2 * k] += q[4] * fn[0];
+            z[2 * k + 1] += q[5] * fn[0];
+        }
+        if (fn[1] != 0.0) {
+            z[2 * k] += q[8] * fn[1];
+            z[2 * k + 1] += q[9] * fn[1];
+        }
+    }
+    for (i = 0; i < 4; i++) x[i] = xf[i] + (0.0 + g1[i][0] * fn[0] + g1[i][1] * fn[1]);
+    f[0] = fn[0];
+    f[1] = fn[1];
+    return 0;
 }
 
 /* One communication step h into x_next, y_next: n = ceil(h / max_step) equal internal
- * steps hs = h / n; the vehicle force u[0] held, the extra irregularity ramped from the
- * last step's value to u[1].  Returns TC_OK, or TC_DISCARD with a message in *why. */
+ * steps hs = h / n; the vehicle forces held, the extra irregularities ramped from the
+ * last step's values to the inputs.  Returns TC_OK, or TC_DISCARD with a message in *why. */
 static int wheel_step(tc_instance *inst, double h, const char **why) {
     const tc_model *m = inst->model;
     const tc_wheel *w = m->wheel;
-    const int nm = w->n_modes;
-    const double *cf;
+    const int nm = w->n_modes, nc = w->n_contacts;
     double *z = inst->x_next, *e = inst->x_next + 2 * nm;
-    double nd, hs, t0, ri0, ri1, uw, c = w->hertz_constant, f, delta, x0, x1, fmax, fmin, check = 0.0;
-    double a0, a1, b0, b1, c00, c01, g, s1;
+    double nd, hs, t0, ri0[2], ri1[2], uw[2], f[2], delta[2], xv[4], fmax[2], fmin[2], r[2], check = 0.0;
+    const double *s1;
     long n, j;
-    int k;
+    int i, k;
     nd = ceil(h / w->max_step * (1.0 - 1e-12));
     if (nd < 1.0) nd = 1.0;
     if (!(nd <= w->max_substeps)) {
@@ -355,86 +543,54 @@ static int wheel_step(tc_instance *inst, double h, const char **why) {
     n = (long)nd;
     hs = h / (double)n;
     if (hs != inst->h) wheel_coefficients(inst, hs);
-    cf = inst->coef;
-    s1 = cf[6 * nm];
+    s1 = inst->coef + (size_t)nm * wheel_stride(w);
     memcpy(inst->x_next, inst->x, (size_t)m->n_states * sizeof(double));
-    t0 = e[TC_W_TIME];
-    ri0 = e[TC_W_IRR];
-    ri1 = inst->u[TC_W_IN_IRR];
-    uw = inst->u[TC_W_IN_FORCE];
-    /* the free wheel mass over hs (exact): contact force F up, vehicle force W down */
-    a0 = -(hs * hs / (3.0 * w->wheel_mass));
-    a1 = -(hs / (2.0 * w->wheel_mass));
-    b0 = -(hs * hs / (6.0 * w->wheel_mass));
-    b1 = -(hs / (2.0 * w->wheel_mass));
-    c00 = hs * hs / (2.0 * w->wheel_mass) * uw;
-    c01 = hs / w->wheel_mass * uw;
-    g = s1 - b0;
-    if (!(g > 0.0)) {
-        *why = "gives a step compliance that is not positive";
-        return TC_DISCARD;
+    t0 = e[0];
+    for (i = 0; i < nc; i++) {
+        uw[i] = inst->u[i];
+        ri0[i] = e[WX(TC_W_IRR, i)];
+        ri1[i] = inst->u[nc + i];
+        f[i] = e[WX(TC_W_FORCE, i)];
+        delta[i] = e[WX(TC_W_DELTA, i)];
+        xv[i] = e[WX(TC_W_ZW, i)];
+        xv[nc + i] = e[WX(TC_W_VW, i)];
+        fmax[i] = -HUGE_VAL;
+        fmin[i] = HUGE_VAL;
     }
-    f = e[TC_W_FORCE];
-    delta = e[TC_W_DELTA];
-    x0 = e[TC_W_ZW];
-    x1 = e[TC_W_VW];
-    fmax = -HUGE_VAL;
-    fmin = HUGE_VAL;
     for (j = 0; j < n; j++) {
         const double t_end = t0 + hs * (double)(j + 1);
         const double frac = (double)(j + 1) / (double)n;
-        const double r = wheel_table(w, w->speed * t_end) + ri0 + (ri1 - ri0) * frac;
-        double ur = 0.0, xf0, xf1, d0;
-        const double *q = cf;
-        for (k = 0; k < nm; k++, q += 6) {
-            const double zr = z[2 * k], zi = z[2 * k + 1];
-            double nr = q[0] * zr - q[1] * zi, ni = q[0] * zi + q[1] * zr;
-            if (f != 0.0) {
-                nr += q[2] * f;
-                ni += q[3] * f;
-            }
-            z[2 * k] = nr;
-            z[2 * k + 1] = ni;
-            ur += w->cd[2 * k] * nr - w->cd[2 * k + 1] * ni;
+        int status;
+        for (i = 0; i < nc; i++) r[i] = wheel_table(w, i, w->speed * t_end) + ri0[i] + (ri1[i] - ri0[i]) * frac;
+        if (nc == 1)
+            status = wheel_substep1(w, inst->coef, z, s1[0], hs, uw[0], r[0], &f[0], &delta[0], &xv[0], &xv[1]);
+        else
+            status = wheel_substep2(w, inst->coef, z, s1, hs, uw, r, f, delta, xv);
+        if (status != 0) {
+            *why = "has a contact iteration that did not converge or a step compliance that is not positive";
+            return TC_DISCARD;
         }
-        xf0 = a0 * f + c00 + x0 + hs * x1;
-        xf1 = a1 * f + c01 + x1;
-        d0 = xf0 - ur + r;
-        if (d0 > 0.0) {
-            delta = wheel_newton(d0, g, c, delta);
-            if (delta < 0.0) {
-                *why = "the contact Newton iteration did not converge";
-                return TC_DISCARD;
-            }
-            f = c * delta * sqrt(delta);
-            q = cf;
-            for (k = 0; k < nm; k++, q += 6) {
-                z[2 * k] += q[4] * f;
-                z[2 * k + 1] += q[5] * f;
-            }
-        } else {
-            f = 0.0;
-            delta = d0;
+        for (i = 0; i < nc; i++) {
+            if (f[i] > fmax[i]) fmax[i] = f[i];
+            if (f[i] < fmin[i]) fmin[i] = f[i];
         }
-        x0 = xf0 + b0 * f;
-        x1 = xf1 + b1 * f;
-        if (f > fmax) fmax = f;
-        if (f < fmin) fmin = f;
-        if (j + 1 == n) e[TC_W_R] = r;
     }
     for (k = 0; k < 2 * nm; k++) check += z[k];
-    e[TC_W_TIME] = t0 + hs * (double)n;
-    e[TC_W_FORCE] = f;
-    e[TC_W_DELTA] = delta;
-    e[TC_W_ZW] = x0;
-    e[TC_W_VW] = x1;
-    e[TC_W_IRR] = ri1;
-    e[TC_W_FMAX] = fmax;
-    e[TC_W_FMIN] = fmin;
+    e[0] = t0 + hs * (double)n;
+    for (i = 0; i < nc; i++) {
+        e[WX(TC_W_FORCE, i)] = f[i];
+        e[WX(TC_W_DELTA, i)] = delta[i];
+        e[WX(TC_W_R, i)] = r[i];
+        e[WX(TC_W_ZW, i)] = xv[i];
+        e[WX(TC_W_VW, i)] = xv[nc + i];
+        e[WX(TC_W_IRR, i)] = ri1[i];
+        e[WX(TC_W_FMAX, i)] = fmax[i];
+        e[WX(TC_W_FMIN, i)] = fmin[i];
+    }
     wheel_outputs(m, inst->x_next, inst->y_next);
     check *= 0.0;
-    for (k = 0; k < TC_W_N_OUTPUTS; k++) check += inst->y_next[k];
-    for (k = 0; k < TC_W_EXTRA; k++) check += 0.0 * e[k];
+    for (k = 0; k < TC_W_N_OUTPUTS * nc; k++) check += inst->y_next[k];
+    for (k = 0; k < TC_W_EXTRA(nc); k++) check += 0.0 * e[k];
     if (!isfinite(check)) {
         *why = "gives non-finite outputs";
         return TC_DISCARD;
@@ -595,10 +751,11 @@ int tc_do_step(tc_instance *inst, double t, double h, const char *function) {
     }
     if (m->wheel != NULL) {
         const char *why = NULL;
-        for (j = 0; j < TC_W_N_INPUTS; j++) {
+        const int nc = m->wheel->n_contacts;
+        for (j = 0; j < 2 * nc; j++) {
             const double u = inst->u[j];
-            const double limit = j == TC_W_IN_FORCE ? m->wheel->force_limit : m->wheel->irregularity_limit;
-            const char *unit = j == TC_W_IN_FORCE ? "N" : "m";
+            const double limit = j < nc ? m->wheel->force_limit : m->wheel->irregularity_limit;
+            const char *unit = j < nc ? "N" : "m";
             if (!isfinite(u)) {
                 tc_log(inst, TC_DISCARD, "%s: %s=%g %s at t=%.17g s is not finite; step refused, state unchanged",
                        function, input_name(m, j), u, unit, t);

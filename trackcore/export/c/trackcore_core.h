@@ -15,8 +15,9 @@
  * A wheel-on-track model (tc_model.wheel not NULL) steps instead a wheel mass on a
  * Hertz contact on the track's complex modal coordinates, with a first-order hold of
  * the contact force over each internal sub-step and Newton on the contact compression
- * (the interaction library's InteractionStepper, one contact, no suspension); its
- * inputs are the vehicle force [N] and an extra irregularity [m], its built-in
+ * (the interaction library's InteractionStepper: a wheel or a rigid wheelset, no
+ * suspension); its inputs are the vehicle force [N] and an extra irregularity [m] per
+ * contact, its built-in
  * irregularity a table in distance, linearly interpolated (see tc_wheel).
  *
  * Portable C99; no global mutable state: everything lives in a tc_instance. */
@@ -58,35 +59,42 @@ typedef struct {
     const char *string_value; /* String parameter: its fixed value */
 } tc_variable;
 
-/* A wheel-on-track model: the track's modal coordinates z (one per conjugate pair,
- * and the real modes) with z' = lambda z + bm F, rail displacement Re(cd z) and velocity
- * Re(cv z) at the contact (cd, cv doubled for pairs), the wheel mass, the Hertz
- * constant, the static load, the internal step and the built-in irregularity r(s) at
- * s = table_start + k table_step (k < n_table), zero outside, s = speed t. */
+/* A wheel-on-track model with n_contacts = 1 (a wheel) or 2 (a rigid wheelset, left
+ * and right): the track's modal coordinates z (one per conjugate pair, and the real
+ * modes) with z' = lambda z + bm F, rail displacements Re(cd z) and velocities Re(cv z)
+ * at the contacts (cd, cv doubled for pairs), the wheel mass (one contact) or the
+ * inverse mass matrix of the wheel displacements (wheelset), the Hertz constant, the
+ * static load per wheel, the internal step and the built-in irregularity of contact i,
+ * r_i(s) at s = table_start[i] + k table_step[i] (k < n_table[i]), zero outside, s = speed t. */
 typedef struct {
+    int n_contacts;
     int n_modes;
-    const double *lam, *bm, *cd, *cv; /* n_modes x (Re, Im) */
+    const double *lam;                /* n_modes x (Re, Im) [1/s] */
+    const double *bm;                 /* n_modes x n_contacts x (Re, Im) */
+    const double *cd, *cv;            /* n_contacts x n_modes x (Re, Im) */
     double wheel_mass;                /* [kg] */
+    double minv[4];                   /* wheelset: M^-1 (2 x 2, row-major) [1/kg] */
     double hertz_constant;            /* [N/m^1.5] */
-    double static_load;               /* [N] */
+    double static_load;               /* per wheel [N] */
     double static_compression;        /* (static_load / hertz_constant)^(2/3) [m] */
     double max_step;                  /* internal step [s] */
     double speed;                     /* [m/s] */
-    int n_table;
-    double table_start, table_step;   /* [m] */
-    const double *table;              /* [m] */
+    int n_table[2];
+    double table_start[2], table_step[2]; /* [m] */
+    const double *table[2];           /* [m] */
     double force_limit;               /* |vehicle_force| bound [N] */
     double irregularity_limit;        /* |irregularity| bound [m] */
     double max_substeps;              /* a step needing more internal steps is refused */
 } tc_wheel;
 
-/* State values of a wheel-on-track model after the 2 n_modes modal values: the stepper's
- * time, contact force, compression, irregularity, wheel displacement and velocity, the
- * last irregularity input, the contact force's largest and smallest value over the
- * last step. */
-enum { TC_W_TIME, TC_W_FORCE, TC_W_DELTA, TC_W_R, TC_W_ZW, TC_W_VW, TC_W_IRR, TC_W_FMAX, TC_W_FMIN, TC_W_EXTRA };
-/* Inputs and outputs of a wheel-on-track model. */
-enum { TC_W_IN_FORCE, TC_W_IN_IRR, TC_W_N_INPUTS };
+/* State values of a wheel-on-track model after the 2 n_modes modal values: the
+ * stepper's time, then per contact (n_contacts values each, in this order) contact
+ * force, compression, irregularity, wheel displacement and velocity, the last
+ * irregularity input, the contact force's largest and smallest value over the last step. */
+enum { TC_W_FORCE, TC_W_DELTA, TC_W_R, TC_W_ZW, TC_W_VW, TC_W_IRR, TC_W_FMAX, TC_W_FMIN, TC_W_PER_CONTACT };
+#define TC_W_EXTRA(nc) (1 + TC_W_PER_CONTACT * (nc))
+/* Inputs of a wheel-on-track model: vehicle forces, then irregularities, per contact;
+ * outputs: each of these per contact (output o of contact i at o n_contacts + i). */
 enum { TC_W_OUT_F, TC_W_OUT_FMAX, TC_W_OUT_FMIN, TC_W_OUT_ZW, TC_W_OUT_VW, TC_W_OUT_UR, TC_W_OUT_VR, TC_W_N_OUTPUTS };
 
 /* The exported model (constant data, generated). */
@@ -106,7 +114,7 @@ typedef struct {
     int n_variables;
     const tc_variable *variables;
     const tc_wheel *wheel;          /* NULL: a force-in model; else n_pairs = n_real = 0 and the
-                                       state is 2 n_modes + TC_W_EXTRA values */
+                                       state is 2 n_modes + TC_W_EXTRA(n_contacts) values */
 } tc_model;
 
 typedef struct tc_instance tc_instance;
