@@ -32,7 +32,10 @@ DISCARD, ERROR = 2, 3
 W = 1.0e5                 # the FMU's default static wheel load [N]
 SPEED = 100 / 3.6         # its default speed [m/s]
 TIME_STEP = 1.0e-5        # its default internal step [s]
-BAND = {"two_dof": {}, "fe2d": {"f_max": 5000.0, "tolerance": 0.01}}   # the wheel-on-track FMUs' defaults
+BAND = {"two_dof": {}, "fe2d": {"f_max": 5000.0, "tolerance": 0.01},    # the wheel-on-track FMUs' defaults
+        "fe3d_rigid_sleeper": {"f_max": 5000.0, "tolerance": 0.01},
+        "fe3d_flexible_sleeper": {"f_max": 5000.0, "tolerance": 0.01}}
+SIDES = ("_left", "_right")
 OUT = children.OUT
 HOSTS = Path(__file__).resolve().parents[1] / "fmu" / "native_host"
 
@@ -345,3 +348,74 @@ def test_cli_wheel_on_track_export(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "trackcore", "export", "two_dof", "--irregularity", "flat", "--out",
                           str(tmp_path / "f.fmu")], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "need --wheel-on-track" in bad.stderr
+
+
+# ---------------------------------------------------------------------- wheelsets (Models 3, 4)
+def _wheelset_case(tmp_path, model, roll_inertia, side):
+    """A rigid wheelset (roll inertia ``roll_inertia`` [kg m^2]) with the flat on
+    ``side``: 60 communication steps of 1 ms and 0.37 ms, different vehicle forces and
+    extra irregularities left and right, against the library's InteractionStepper with
+    the same wheelset (reference built here from the library's classes, the flat sampled
+    at the FMU's table nodes)."""
+    from trackcore.export import export_model
+    from trackcore.interaction import HertzContact, Vehicle, WheelFlat, build_track, make_stepper
+
+    path, _ = export_model(model, out=tmp_path / "ws.fmu", interface="wheel_on_track",
+                           wheel={"wheelset_roll_inertia": roll_inertia, "irregularity_side": side})
+    table = _provenance(path)["export"]["irregularity_table"]
+    nodes = table["start_m"] + table["step_m"] * np.arange(table["points"])
+    values = WheelFlat(0.05)(nodes)
+
+    def flat(s):
+        return np.interp(s, nodes, values, left=0.0, right=0.0)
+
+    irregularity = {"both": flat, "left": [flat, None], "right": [None, flat]}[side]
+    stepper = make_stepper(build_track(model, **BAND[model]), Vehicle(wheelset_roll_inertia=roll_inertia or None),
+                           HertzContact(), irregularity, speed=SPEED, time_step=TIME_STEP)
+    inputs = [f"vehicle_force{s}" for s in SIDES] + [f"irregularity{s}" for s in SIDES]
+    outputs = [n + s for n in OUT for s in SIDES]
+    k = np.arange(60)
+    steps = np.where(k < 30, 1e-3, np.where(k < 40, 3.7e-4, 1e-3))
+    u = np.column_stack([W * (1 + 0.2 * np.sin(k / 4)), W * (1 + 0.2 * np.cos(k / 5)), 2e-4 * np.sin(k / 6),
+                         1e-4 * np.cos(k / 3)])
+    with NativeSession(str(path), "wheelset") as s:
+        s.initialise()
+        y = s.run(u, steps, inputs=inputs, outputs=outputs)
+    y_ref, last = [], np.zeros(2)
+    for row, h in zip(u, steps):
+        rec = stepper.advance(float(h), row[:2], None, last, row[2:], record=True)
+        last = row[2:]
+        o = stepper.outputs()
+        f = rec["contact_force"]
+        d = dict(contact_force=o["contact_force"], contact_force_max=f.max(axis=0), contact_force_min=f.min(axis=0),
+                 wheel_displacement=o["wheel_displacement"], wheel_velocity=o["wheel_velocity"],
+                 rail_displacement=o["rail_displacement"], rail_velocity=o["rail_velocity"])
+        y_ref.append([d[n][i] for n in OUT for i in range(2)])
+    y_ref = np.array(y_ref)
+    assert y_ref[:, 2:4].max() > 2.5 * W and y_ref[:, 4:6].min() == 0.0   # impact and loss of contact
+    error = np.abs(y - y_ref).max(axis=0) / np.abs(y_ref).max(axis=0)
+    # round-off: measured <= 7e-14 of each output's largest value (Models 3, 4)
+    assert np.all(error <= 1e-11), dict(zip(outputs, error))
+
+
+@pytest.mark.slow
+def test_wheelset_time_response_equals_the_interaction_stepper_model3(tmp_path):
+    _wheelset_case(tmp_path, "fe3d_rigid_sleeper", 80.0, "left")
+
+
+@pytest.mark.slow
+def test_wheelset_time_response_equals_the_interaction_stepper_model4(tmp_path):
+    _wheelset_case(tmp_path, "fe3d_flexible_sleeper", 0.0, "right")
+
+
+@pytest.mark.slow
+def test_wheelset_refuses_a_bad_right_input_in_a_child(tmp_path):
+    """Model 3: NaN on vehicle_force_right -> Discard naming it, state unchanged."""
+    from trackcore.export import export_model
+
+    path, _ = export_model("fe3d_rigid_sleeper", out=tmp_path / "ws.fmu", interface="wheel_on_track")
+    r = run_in_child(children.bad_input_wheelset, str(path), "vehicle_force_right", math.nan)
+    assert r["status"] == DISCARD and r["after"] == r["before"]
+    assert np.array_equal(r["y"], r["y_ref"])
+    text = [m for s, m in r["messages"] if s == DISCARD]
+    assert len(text) == 1 and "vehicle_force_right" in text[0] and "not finite" in text[0]

@@ -139,3 +139,29 @@ def many_instances(path: str, n: int = 4) -> dict:
             s.initialise()
             solo.append(run(s, u[k]).tolist())
     return dict(interleaved=interleaved, solo=solo)
+
+
+def bad_input_wheelset(path: str, name: str, bad_value: float) -> dict:
+    """:func:`bad_input` for a wheelset FMU (inputs and outputs per side)."""
+    sides = ("_left", "_right")
+    names = [f"vehicle_force{s}" for s in sides] + [f"irregularity{s}" for s in sides]
+    out = [n + s for n in OUT for s in sides]
+    u = np.column_stack([inputs(20)[:, :1], inputs(20, seed=4)[:, :1], inputs(20)[:, 1:], inputs(20, seed=4)[:, 1:]])
+
+    def go(s, rows):
+        return s.run(rows, [H] * len(rows), inputs=names, outputs=out)
+
+    with NativeSession(path, "reference") as ref:
+        ref.initialise()
+        y_ref = go(ref, u)
+    messages = []
+    with NativeSession(path, "faulty", messages) as s:
+        s.initialise()
+        y1 = go(s, u[:10])
+        before = s.get(out)
+        s.set({name: bad_value})
+        status = s.status_of(s.fmu.doStep, s.time, H)
+        after = s.get(out)
+        y2 = go(s, u[10:])
+    return dict(status=status, messages=messages, before=before, after=after,
+                y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
