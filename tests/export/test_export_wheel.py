@@ -34,7 +34,8 @@ SPEED = 100 / 3.6         # its default speed [m/s]
 TIME_STEP = 1.0e-5        # its default internal step [s]
 BAND = {"two_dof": {}, "fe2d": {"f_max": 5000.0, "tolerance": 0.01},    # the wheel-on-track FMUs' defaults
         "fe3d_rigid_sleeper": {"f_max": 5000.0, "tolerance": 0.01},
-        "fe3d_flexible_sleeper": {"f_max": 5000.0, "tolerance": 0.01}}
+        "fe3d_flexible_sleeper": {"f_max": 5000.0, "tolerance": 0.01},
+        "fe3d_ballast": {"f_max": 2000.0, "tolerance": 0.01}}
 SIDES = ("_left", "_right")
 OUT = children.OUT
 HOSTS = Path(__file__).resolve().parents[1] / "fmu" / "native_host"
@@ -119,7 +120,7 @@ def _response_case(wheel_fmus, model, version):
     error = np.abs(y - y_ref).max(axis=0) / scale
     # the run has an impact and contact loss: the comparison covers both branches
     assert y_ref[:, 1].max() > 2.5 * W and y_ref[:, 2].min() == 0.0
-    # round-off: measured <= 3e-14 of each output's largest value (Models 1 and 2)
+    # round-off: measured <= 3e-14 of each output's largest value (Models 1, 2, 5)
     assert np.all(error <= 1e-11), dict(zip(OUT, error))
     assert np.all(np.abs(start - start_ref) <= 1e-12 * scale), (start, start_ref)
 
@@ -130,8 +131,9 @@ def test_time_response_equals_the_interaction_stepper_model1(wheel_fmus, version
 
 
 @pytest.mark.slow
-def test_time_response_equals_the_interaction_stepper_model2(wheel_fmus):
-    _response_case(wheel_fmus, "fe2d", 2)
+@pytest.mark.parametrize("model", ["fe2d", "fe3d_ballast"])
+def test_time_response_equals_the_interaction_stepper_models_2_and_5(wheel_fmus, model):
+    _response_case(wheel_fmus, model, 2)
 
 
 def _flat_case(wheel_fmus, model):
