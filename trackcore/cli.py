@@ -150,13 +150,13 @@ def _parser() -> _Parser:
     e.add_argument("--tolerance", type=float,
                    help="relative receptance error allowed up to --f-max (default 0.01)")
     e.add_argument("--wheel-on-track", action="store_true",
-                   help="wheel, Hertz contact and built-in irregularity inside (one-contact models): inputs "
+                   help="wheel (a wheelset on Models 3, 4), Hertz contact and built-in irregularity inside: inputs "
                         "vehicle_force [N] and irregularity [m], as the pythonfmu wheel-on-track FMU")
     e.add_argument("--irregularity", metavar="KIND",
                    help="with --wheel-on-track: built-in irregularity none, flat (default), rounded_flat, joint")
     e.add_argument("--irr", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
                    help="with --wheel-on-track: the irregularity's values in SI units (length, depth, angle, "
-                        "position, input=trajectory|profile)")
+                        "position, input=trajectory|profile; wheelsets side=both|left|right)")
     e.add_argument("--out", metavar="X.fmu", required=True, help="the FMU to write")
     return p
 

@@ -52,7 +52,7 @@ DEFAULT_INPUT_LIMIT = WHEEL_FORCE_LIMIT
 C_SOURCES = ("trackcore_core.h", "trackcore_core.c")
 _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                 3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
-#: Outputs of a one-contact wheel-on-track FMU in the C core's order (TC_W_OUT_*).
+#: Outputs of a wheel-on-track FMU in the C core's order (TC_W_OUT_*), each per contact.
 WHEEL_OUTPUT_ORDER = tuple(WHEEL_OUTPUTS)
 _IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 

@@ -124,8 +124,8 @@ def export_model(model: str, parameters: TrackParameters | None = None, options:
     contact and the built-in irregularity inside, as the pythonfmu wheel-on-track FMU of
     the model (same variables); ``wheel`` gives its parameters by FMU name (speed,
     time_step, wheel_mass, static_wheel_load, irregularity_kind, irregularity_length,
-    ...; the others keep their start values), all fixed at export.  One-contact models;
-    ``progress(str)`` then hears about the track's reduction.
+    ...; the others keep their start values), all fixed at export (a wheelset on
+    the two-rail models); ``progress(str)`` then hears about the track's reduction.
 
     The model, options, output path, platforms and compiler are checked before the
     model is built (:func:`~trackcore.export.fmu.check_target`); parameters are checked
