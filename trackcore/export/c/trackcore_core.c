@@ -479,6 +479,7 @@ static int wheel_substep2(const tc_wheel *w, const double *cf, double *z, const 
     q = cf;
     for (k = 0; k < nm; k++, q += stride) {
         const double zr = z[2 * k], zi = z[2 * k + 1];
+        const double *cl = w->cd + 2 * (size_t)k, *cr = w->cd + 2 * ((size_t)nm + k);
         double nr = q[0] * zr - q[1] * zi, ni = q[0] * zi + q[1] * zr;
         if (f[0] != 0.0) {
             nr += q[2] * f[0];
@@ -490,10 +491,8 @@ static int wheel_substep2(const tc_wheel *w, const double *cf, double *z, const 
         }
         z[2 * k] = nr;
         z[2 * k + 1] = ni;
-    }
-    for (i = 0; i < 2; i++) {
-        const double *cd = w->cd + 2 * (size_t)i * nm;
-        for (k = 0; k < nm; k++) ur[i] += cd[2 * k] * z[2 * k] - cd[2 * k + 1] * z[2 * k + 1];
+        ur[0] += cl[0] * nr - cl[1] * ni;
+        ur[1] += cr[0] * nr - cr[1] * ni;
     }
     for (i = 0; i < 4; i++) {
         double acc = 0.0, acf = 0.0;
