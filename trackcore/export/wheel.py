@@ -38,7 +38,7 @@ from ..parameters import WHEEL_FORCE_LIMIT, ParameterError, TrackParameters
 from .fmu import ExportError
 
 __all__ = ["WheelData", "IrregularityTable", "wheel_values", "wheel_stepper", "wheel_data", "irregularity_table",
-           "table_irregularity", "TABLE_STEP", "MAX_TABLE_INTERVALS", "WHEEL_EXTRA_STATES", "WHEEL_EXPERIMENT"]
+           "table_irregularity", "TABLE_STEP", "MAX_TABLE_INTERVALS", "extra_states", "WHEEL_EXPERIMENT"]
 
 #: Target spacing [m] of the built-in irregularity table (a 50 mm flat: 5000 intervals,
 #: interpolation error ~3e-11 m), and the most intervals a table may have.
@@ -49,7 +49,9 @@ MAX_TABLE_INTERVALS = 200_000
 WHEEL_STATES_PER_CONTACT = 8
 
 
-def WHEEL_EXTRA_STATES(n_contacts: int) -> int:  # noqa: N802 (the C macro's name)
+def extra_states(n_contacts: int) -> int:
+    """State values after the modal coordinates (TC_W_EXTRA(nc)): the time, then
+    WHEEL_STATES_PER_CONTACT per contact."""
     return 1 + WHEEL_STATES_PER_CONTACT * n_contacts
 #: Default experiment of a wheel-on-track FMU (the pythonfmu one's).
 WHEEL_EXPERIMENT = {"start_time": 0.0, "stop_time": 0.1, "step_size": 1e-3}
@@ -104,7 +106,7 @@ class WheelData:
     @property
     def n_states(self) -> int:
         """Doubles of the C state (modal coordinates as Re, Im, and the extras)."""
-        return 2 * self.n_modes + WHEEL_EXTRA_STATES(self.n_contacts)
+        return 2 * self.n_modes + extra_states(self.n_contacts)
 
     @property
     def table(self) -> IrregularityTable | None:
