@@ -193,6 +193,10 @@ def build(dest: Path = SCRIPTS, only=None, package: Path = PACKAGE, progress=Non
         staging = Path(tmp)
         files = stage_bundle(staging, package)
         bundle = files[0].name
+        # a pythonfmu FMU run in this process (fmpy loads it in-process) imports the bundle
+        # from its own unzipped folder, maybe deleted since: build from the staged copy
+        for mod in [m for m in sys.modules if m.split(".")[0] == bundle]:
+            del sys.modules[mod]
         try:
             for script in fmu_scripts(only):
                 t0 = time.perf_counter()
