@@ -51,12 +51,49 @@ def _array(name: str, values: np.ndarray, per_line: int = 4) -> tuple[str, str]:
     return f"static const double {name}[{flat.size}] = {{\n" + "\n".join(lines) + "\n};\n", name
 
 
+def _wheel_source(wheel) -> list[str]:
+    """Declarations of a wheel-on-track model's data (``WHEEL``, see tc_wheel)."""
+    parts, pointers = [], []
+    for name, values in (("WHEEL_LAMBDA", wheel.lam), ("WHEEL_BM", wheel.bm), ("WHEEL_CD", wheel.cd),
+                         ("WHEEL_CV", wheel.cv)):
+        declaration, pointer = _array(name, values)
+        parts.append(declaration)
+        pointers.append(pointer)
+    n_table, start, step, table_pointers, done = [], [], [], [], {}
+    for i, table in enumerate(list(wheel.tables) + [None] * (2 - len(wheel.tables))):
+        if table is None:
+            n_table.append(0), start.append(0.0), step.append(1.0), table_pointers.append("NULL")
+            continue
+        if id(table) not in done:
+            declaration, done[id(table)] = _array(f"IRREGULARITY_TABLE_{i}", table.values)
+            parts.append(declaration)
+        n_table.append(table.values.size), start.append(table.start), step.append(table.step)
+        table_pointers.append(done[id(table)])
+    numbers = ", ".join(c_double(v) for v in (wheel.hertz_constant, wheel.static_load, wheel.static_compression,
+                                              wheel.max_step, wheel.speed))
+    minv = ", ".join(c_double(v) for v in np.asarray(wheel.minv, dtype=float).ravel())
+    parts.append(
+        "static const tc_wheel WHEEL = {\n"
+        f"    {wheel.n_contacts}, {wheel.n_modes}, {', '.join(pointers)},\n"
+        f"    {c_double(wheel.wheel_mass)}, {{{minv}}},\n"
+        f"    {numbers},\n"
+        f"    {{{n_table[0]}, {n_table[1]}}}, {{{c_double(start[0])}, {c_double(start[1])}}}, "
+        f"{{{c_double(step[0])}, {c_double(step[1])}}}, {{{table_pointers[0]}, {table_pointers[1]}}},\n"
+        f"    {c_double(wheel.force_limit)}, {c_double(wheel.irregularity_limit)}, {c_double(wheel.max_substeps)}\n"
+        "};\n")
+    return parts
+
+
 def model_source(modal: RealModalForm, table: list[dict], *, model_identifier: str, token: str, fingerprint: int,
-                 input_limit: float, input_unit: str, header_comment: str) -> str:
+                 input_limit: float, input_unit: str, header_comment: str, wheel=None) -> str:
     """``trackcore_model.c`` for ``modal`` and the variable ``table`` (dicts with name,
     type, kind ('input', 'output', 'parameter', 'calculatedParameter', 'independent'),
-    index, real, int, string: see trackcore_core.h, tc_variable)."""
+    index, real, int, string: see trackcore_core.h, tc_variable).  ``wheel``: the
+    :class:`~trackcore.export.wheel.WheelData` of a wheel-on-track model (``modal`` then
+    empty, with its inputs and outputs)."""
     parts = ["/* " + "\n * ".join(header_comment.splitlines()) + " */", '#include "trackcore_core.h"', ""]
+    if wheel is not None:
+        parts += _wheel_source(wheel)
     pointers = []
     for name, values in (("PAIR_LAMBDA", modal.pair_lambda), ("PAIR_B", modal.pair_b), ("PAIR_C", modal.pair_c),
                          ("REAL_LAMBDA", modal.real_lambda), ("REAL_B", modal.real_b), ("REAL_C", modal.real_c)):
@@ -75,11 +112,13 @@ def model_source(modal: RealModalForm, table: list[dict], *, model_identifier: s
         f"    {c_string(model_identifier)},\n"
         f"    {c_string(token)},\n"
         f"    0x{fingerprint:016x}ull,\n"
-        f"    {modal.n_states}, {modal.n_pairs}, {modal.n_real}, {modal.n_inputs}, {modal.n_outputs},\n"
+        f"    {modal.n_states if wheel is None else wheel.n_states}, {modal.n_pairs}, {modal.n_real}, "
+        f"{modal.n_inputs}, {modal.n_outputs},\n"
         f"    {', '.join(pointers)},\n"
         f"    {c_double(input_limit)},\n"
         f"    {c_string(input_unit)},\n"
         f"    {len(table)},\n"
-        "    VARIABLES\n"
+        "    VARIABLES,\n"
+        f"    {'NULL' if wheel is None else '&WHEEL'}\n"
         "};\n")
     return "\n".join(parts)
