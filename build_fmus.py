@@ -15,8 +15,8 @@ name unique to the build (``<stem>_<hash>``), and ``requirements.txt`` (numpy, s
 host needs a Python with them, as pythonfmu runs the slave in the host's interpreter).
 FMU state support is declared (``canGetAndSetFMUstate``, ``canSerializeFMUstate``).
 
-Beside each pythonfmu FMU, the native (compiled C, Python-free) FMUs of the same model
-with its default parameters are exported into ``fmus/native/`` (``trackcore.export``):
+Beside each pythonfmu FMU (force-in or wheel-on-track), the native (compiled C,
+Python-free) FMUs of the same model and interface with its default parameters are exported into ``fmus/native/`` (``trackcore.export``):
 ``<Class>.fmu`` (FMI 2.0, linux64) and ``<Class>_fmi3.fmu`` (FMI 3.0, x86_64-linux),
 model identifier = the slave class name.  Model 5's reduced model comes from the disk
 cache (the one the pythonfmu build stages).
@@ -236,6 +236,19 @@ def native_models(only=None) -> list[tuple[str, str, Path]]:
     return out
 
 
+def native_wheel_models(only=None) -> list[tuple[str, str, Path]]:
+    """(slave class name, registry model, script) of every wheel-on-track FMU script (or
+    those in ``only``), exported with the wheel-on-track interface."""
+    from trackcore.fmi.wheel import WheelOnTrackSlave
+
+    out = []
+    for script in fmu_scripts(only):
+        cls = _slave_class(script)
+        if issubclass(cls, WheelOnTrackSlave):
+            out.append((cls.__name__, cls.model, script))
+    return out
+
+
 def build_native(dest: Path = SCRIPTS / NATIVE, only=None, fmi_versions=(2, 3), progress=None) -> list[BuiltFmu]:
     """Export the native FMUs of the default parameter sets into ``dest`` (see the module
     docstring); returns what was built, with export times [s] (model build + reduction
@@ -247,13 +260,18 @@ def build_native(dest: Path = SCRIPTS / NATIVE, only=None, fmi_versions=(2, 3), 
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     built = []
-    for name, model, script in native_models(only):
+    jobs = [(name, model, script, "force_in") for name, model, script in native_models(only)]
+    jobs += [(name, model, script, "wheel_on_track") for name, model, script in native_wheel_models(only)]
+    for name, model, script, interface in jobs:
         t0 = time.perf_counter()
         say(f"[{t0 - t_start:6.1f} s] exporting {name} native FMI {', '.join(map(str, fmi_versions))} ...")
         outs = {v: dest / f"{name}{'' if v == 2 else f'_fmi{v}'}.fmu" for v in fmi_versions}
+        if interface == "force_in":
+            band = dict(f_max=REDUCTION_DEFAULTS["reduction_f_max"], tolerance=REDUCTION_DEFAULTS["reduction_tolerance"])
+        else:                                  # the wheel-on-track FMU's own reduction defaults
+            band = dict(progress=lambda message: say(f"    {message}"))
         paths, timing = export_model_versions(model, TrackParameters(), outs=outs, model_identifier=name,
-                                              progress=_progress, f_max=REDUCTION_DEFAULTS["reduction_f_max"],
-                                              tolerance=REDUCTION_DEFAULTS["reduction_tolerance"])
+                                              interface=interface, **({"progress": _progress} | band))
         seconds = time.perf_counter() - t0
         for version, path in paths.items():
             # export time: the model and its reduction (shared) + this version's share of the rest

@@ -350,6 +350,9 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
             sections += [f"## {fmu.name}", "", f"fmpy validation failed: {fmu.validation}", ""]
             verdicts.append((fmu.name, "defaults", "FAIL (fmpy validation)"))
             continue
+        if fmu.native and fmu.fmi_version != 2:
+            verdicts.append((fmu.name, "defaults", "checked only (FMI 3.0: fmpy validate, fmutool -check)"))
+            continue
         if is_wheel_on_track(fmu.path):
             say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: running {fmu.name} against the "
                 f"library ...")
@@ -357,9 +360,6 @@ def report(built: list[BuiltFmu], directory: Path, progress=None) -> Path:
             sections += case_lines
             verdicts.append((fmu.name, "defaults", verdict))
             say(f"[{time.perf_counter() - t_start:6.1f} s] validation report: {fmu.name} {verdict}")
-            continue
-        if fmu.native and fmu.fmi_version != 2:
-            verdicts.append((fmu.name, "defaults", "checked only (FMI 3.0: fmpy validate, fmutool -check)"))
             continue
         for options in [{}] + REPORT_CASES.get(fmu.twin or fmu.name, []):
             label = ", ".join(f"{k}={v}" for k, v in options.items()) or "defaults"
