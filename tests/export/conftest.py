@@ -4,6 +4,8 @@ synthetic two-input model, and their FMI 2 and FMI 3 native FMUs, exported once 
 session with the system C compiler."""
 from __future__ import annotations
 
+import shutil
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,4 +78,23 @@ def native_fmus(exported_models, tmp_path_factory) -> dict[tuple[str, int], Nati
                               parameter_values=m.parameter_values, units=units(), fmi_version=version,
                               out=folder / f"{ident}-fmi{version}.fmu")
             out[model, version] = NativeFmu(model, version, path, ident, m)
+    return out
+
+
+HOSTS = Path(__file__).resolve().parents[1] / "fmu" / "native_host"
+
+
+@pytest.fixture(scope="session")
+def hosts(tmp_path_factory):
+    """The C hosts of tests/fmu/native_host (no Python in the process), compiled: {FMI version: executable}."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("needs a C compiler for the C host")
+    folder = tmp_path_factory.mktemp("hosts")
+    out = {}
+    for version in (2, 3):
+        exe = folder / f"fmi{version}_stream_host"
+        subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe),
+                        str(HOSTS / f"fmi{version}_stream_host.c"), "-ldl", "-lm"], check=True)
+        out[version] = exe
     return out

@@ -18,7 +18,6 @@ import pytest
 from export_helpers import zoh_reference
 from trackcore.export.binaries import inspect_binary
 
-HOSTS = Path(__file__).resolve().parents[1] / "fmu" / "native_host"
 C_DIR = Path(__file__).resolve().parents[2] / "trackcore" / "export" / "c"
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 
@@ -37,21 +36,6 @@ def _unpack(fmu, folder: Path) -> tuple[Path, str, dict]:
     md = read_model_description(str(fmu.path))
     binary = folder / "binaries" / PLATFORM[fmu.fmi_version] / f"{fmu.identifier}.so"
     return binary, md.guid, {v.name: v.valueReference for v in md.modelVariables}
-
-
-@pytest.fixture(scope="module")
-def hosts(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("needs a C compiler for the C host")
-    folder = tmp_path_factory.mktemp("hosts")
-    out = {}
-    for version in (2, 3):
-        exe = folder / f"fmi{version}_stream_host"
-        subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe),
-                        str(HOSTS / f"fmi{version}_stream_host.c"), "-ldl", "-lm"], check=True)
-        out[version] = exe
-    return out
 
 
 @pytest.mark.parametrize("version", [2, 3])

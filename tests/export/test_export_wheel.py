@@ -17,7 +17,6 @@ import shutil
 import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,7 +37,6 @@ BAND = {"two_dof": {}, "fe2d": {"f_max": 5000.0, "tolerance": 0.01},    # the wh
         "fe3d_ballast": {"f_max": 2000.0, "tolerance": 0.01}}
 SIDES = ("_left", "_right")
 OUT = children.OUT
-HOSTS = Path(__file__).resolve().parents[1] / "fmu" / "native_host"
 
 
 @pytest.fixture(scope="module")
@@ -203,20 +201,15 @@ def test_linux_binary_needs_libc_and_libm_only(wheel_fmus, tmp_path):
     assert set(info.needed) <= {"libc.so.6", "libm.so.6"} and "libc.so.6" in info.needed, info.needed
 
 
-def test_c_host_without_python_gives_the_fmpy_response(wheel_fmus, tmp_path):
+def test_c_host_without_python_gives_the_fmpy_response(wheel_fmus, hosts, tmp_path):
     """Reference: the same FMU through fmpy (the C host prints %.17g: bitwise equal)."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("needs a C compiler for the C host")
     from fmpy import read_model_description
 
     path = wheel_fmus("two_dof")
     with zipfile.ZipFile(path) as z:
         z.extractall(tmp_path)
     (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
-    host = tmp_path / "host"
-    subprocess.run([cc, "-std=c99", "-O2", "-o", str(host), str(HOSTS / "fmi2_stream_host.c"), "-ldl", "-lm"],
-                   check=True)
+    host = hosts[2]
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     forces = W * (1 + 0.3 * np.sin(np.arange(40) / 3.0))
@@ -232,22 +225,17 @@ def test_c_host_without_python_gives_the_fmpy_response(wheel_fmus, tmp_path):
     assert np.array_equal(y, y_fmpy)
 
 
-def test_c_host_survives_wrong_calls_two_instances_unfreed_states(wheel_fmus, tmp_path):
+def test_c_host_survives_wrong_calls_two_instances_unfreed_states(wheel_fmus, hosts, tmp_path):
     """The C host's 'abuse' sequence (tests/fmu/native_host) on the wheel-on-track FMU:
     every status as expected (exit 0), rollback identical; under valgrind also no leak
     and no invalid memory access."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("needs a C compiler for the C host")
     from fmpy import read_model_description
 
     path = wheel_fmus("two_dof")
     with zipfile.ZipFile(path) as z:
         z.extractall(tmp_path)
     (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
-    host = tmp_path / "host"
-    subprocess.run([cc, "-std=c99", "-O2", "-o", str(host), str(HOSTS / "fmi2_stream_host.c"), "-ldl", "-lm"],
-                   check=True)
+    host = hosts[2]
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     args = [str(host), str(binary), md.guid, str(vr["vehicle_force"]),
