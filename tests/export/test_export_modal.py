@@ -21,7 +21,8 @@ def test_real_modal_form_has_the_frequency_response_of_the_state_space(exported_
     f = np.linspace(0.0, 4000.0, 801)
     g, g_ref = modal.frequency_response(f), ss.frequency_response(f)
     scale = np.abs(g_ref).max(axis=0)
-    assert np.all(np.abs(g - g_ref).max(axis=0) <= 1e3 * np.finfo(float).eps * modal.condition * scale)
+    condition = np.linalg.cond(np.linalg.eig(ss.A)[1])          # 2-norm condition of the eigenvectors
+    assert np.all(np.abs(g - g_ref).max(axis=0) <= 1e3 * np.finfo(float).eps * condition * scale)
 
 
 def test_synthetic_model_has_real_and_oscillating_modes(exported_models):

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..statespace import modal_form
+
 __all__ = ["RealModalForm", "real_modal_form"]
 
 
@@ -31,7 +33,7 @@ class RealModalForm:
     pair_c (n_pairs, p, 2): 2 Re, -2 Im of its modal output column (C V), so that a pair
     contributes pair_c[k, o, 0] a + pair_c[k, o, 1] b to output o;
     real_lambda (n_real,) [1/s] < 0, real_b (n_real, m), real_c (n_real, p): real modes;
-    condition: 2-norm condition number of the eigenvector matrix V."""
+    condition: 1-norm condition estimate of the eigenvector matrix V (:func:`trackcore.statespace.modal_form`)."""
 
     pair_lambda: np.ndarray
     pair_b: np.ndarray
@@ -98,15 +100,8 @@ def real_modal_form(state_space, *, max_condition: float = 1e10, pair_tolerance:
     if D.size and np.any(D != 0):
         raise ValueError("the state-space model has direct feedthrough (D != 0); a native FMU declares none")
 
-    lam, V = np.linalg.eig(A)
-    condition = float(np.linalg.cond(V))
-    if not np.isfinite(condition) or condition > max_condition:
-        raise ArithmeticError(f"state matrix is too close to defective for modal stepping (cond(V)={condition:.3g})")
-    if np.any(lam.real >= 0):
-        raise ArithmeticError(f"state-space model is not asymptotically stable (max Re(lambda) = "
-                              f"{lam.real.max():.6g} 1/s): cannot step it")
-    Bm = np.linalg.solve(V, B)
-    Cm = C @ V
+    modal = modal_form(A, B, C, max_condition=max_condition)   # the check ZohStepper applies
+    lam, Bm, Cm, condition = modal.eigenvalues, modal.bm, modal.cm, modal.condition
 
     scale = np.abs(lam)
     used = np.zeros(n, dtype=bool)
