@@ -97,3 +97,21 @@ def zoh_reference(ss, forces, steps):
         y.append(stepper.step(f, float(h)))
         sums.append(np.abs(Cm * stepper.z[None, :]).sum(axis=1))
     return np.array(y), np.finfo(float).eps * np.linalg.cond(V) * np.array(sums).max(axis=0)
+
+
+def run_abuse_sequence(args: list, timeout: float = 300.0):
+    """Run a C host's 'abuse' sequence (tests/fmu/native_host: every status checked by the
+    host itself) with an empty environment, under valgrind where it is installed (any
+    definite, indirect or possible leak or invalid access fails); assert that every
+    check passed and the rollback was identical; return the completed process."""
+    import shutil
+    import subprocess
+
+    if shutil.which("valgrind"):
+        args = ["valgrind", "--quiet", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
+                "--error-exitcode=99"] + list(args)
+    run = subprocess.run(args, capture_output=True, text=True, env={}, timeout=timeout)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "UNEXPECTED" not in run.stdout and "failures 0" in run.stdout
+    assert "rollback_identical 1" in run.stdout
+    return run

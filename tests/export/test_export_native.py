@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from export_helpers import zoh_reference
+from export_helpers import run_abuse_sequence, zoh_reference
 from trackcore.export.binaries import inspect_binary
 
 C_DIR = Path(__file__).resolve().parents[2] / "trackcore" / "export" / "c"
@@ -86,13 +86,7 @@ def test_c_host_survives_wrong_calls_two_instances_unfreed_states(native_fmus, h
     binary, token, vr = _unpack(fmu, tmp_path)
     args = [str(hosts[version]), str(binary), token, str(vr["wheel_force"]),
             f"{vr['rail_displacement']},{vr['rail_velocity']}", "abuse", str(vr["rail_density"]), "7850"]
-    if shutil.which("valgrind"):
-        args = ["valgrind", "--quiet", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
-                "--error-exitcode=99"] + args
-    run = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "UNEXPECTED" not in run.stdout and "failures 0" in run.stdout
-    assert "rollback_identical 1" in run.stdout
+    run = run_abuse_sequence(args)
     assert "exceeds the physical bound" in run.stderr or version == 2
     assert "checksum mismatch" in run.stderr
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -23,6 +22,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import wheel_children as children
+from export_helpers import run_abuse_sequence
 from fmu_helpers import assert_fmutool_check_passes, run_in_child
 from native_session import NativeSession
 from trackcore.export.binaries import inspect_binary
@@ -240,13 +240,7 @@ def test_c_host_survives_wrong_calls_two_instances_unfreed_states(wheel_fmus, ho
     vr = {v.name: v.valueReference for v in md.modelVariables}
     args = [str(host), str(binary), md.guid, str(vr["vehicle_force"]),
             f"{vr['contact_force']},{vr['wheel_displacement']}", "abuse", str(vr["wheel_mass"]), "600"]
-    if shutil.which("valgrind"):
-        args = ["valgrind", "--quiet", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
-                "--error-exitcode=99"] + args
-    run = subprocess.run(args, capture_output=True, text=True, env={}, timeout=300)
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "UNEXPECTED" not in run.stdout and "failures 0" in run.stdout
-    assert "rollback_identical 1" in run.stdout
+    run = run_abuse_sequence(args)
     assert "checksum mismatch" in run.stderr
 
 
