@@ -18,10 +18,12 @@ PACKAGE = Path(__file__).resolve().parents[1] / "trackcore"
 LAYERS: list[tuple[str, ...]] = [
     ("_version",),
     ("parameters",),
+    ("floquet",),
     ("linalg", "elements", "brick", "analytical"),
     ("system",),
     ("models",),
     ("models.rail",),
+    ("track_ends",),
     ("models.two_dof", "models.fe2d", "models.fe3d"),
     ("models.ballast",),
     ("reduction.basis",),

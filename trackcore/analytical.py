@@ -25,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from .parameters import NumericalError, ParameterError, TrackParameters, table2_inputs
+from .floquet import split_floquet_waves
+from .parameters import ParameterError, TrackParameters, table2_inputs
 
 __all__ = [
     "support_dynamic_stiffness",
@@ -130,25 +131,13 @@ def _power_flow(s, omega):
 
 
 def _decaying_subspaces(T, omega, scale, tol=1e-9):
-    """Orthonormal bases (4x2 each) of the Floquet waves of bay map T that go away from
-    the load to the right (|lambda| < 1) and to the left (|lambda| > 1); where a pair
-    sits on the unit circle (no damping) the direction of power flow decides.  T acts
-    on the scaled state ``scale * s``."""
-    lam = np.linalg.eigvals(T)
-    if np.all(np.abs(np.log(np.abs(lam))) > tol):
-        _, right, n_in = sla.schur(T, output="complex", sort="iuc")
-        _, left, n_out = sla.schur(T, output="complex", sort="ouc")
-        if n_in != 2 or n_out != 2:
-            raise NumericalError(f"Floquet multipliers do not split 2/2 about the unit circle at {omega / (2 * np.pi):g} Hz "
-                                 f"(the transfer matrix of one bay is too ill-conditioned): {lam}")
-        return right[:, :2], left[:, :2]
-    lam, vec = np.linalg.eig(T)
-    logm = np.log(np.abs(lam))
-    goes_right = np.where(np.abs(logm) > tol, logm < 0,
-                          [_power_flow(vec[:, j] / scale, omega) > 0 for j in range(4)])
-    if goes_right.sum() != 2:
-        raise NumericalError("could not separate right- and left-going Floquet waves (ill-conditioned bay)")
-    return vec[:, goes_right], vec[:, ~goes_right]
+    """Bases (4x2 each) of the Floquet waves of bay map T that go away from the load to
+    the right (|lambda| < 1) and to the left (|lambda| > 1); where a pair sits on the
+    unit circle (no damping) the direction of power flow decides
+    (:func:`~trackcore.floquet.split_floquet_waves`).  T acts on the scaled state
+    ``scale * s``."""
+    return split_floquet_waves(T, lambda v: _power_flow(v / scale, omega), tol=tol,
+                               where=f" at {omega / (2 * np.pi):g} Hz")
 
 
 def discrete_receptance(params: TrackParameters, frequencies_hz, load_position: str = "sleeper") -> np.ndarray:

@@ -235,6 +235,7 @@ def state_space_model(system: SecondOrderSystem, *, f_max: float = 2000.0, toler
     f_max, tolerance, max_error_estimate, max_pole_real_part [1/s] (< 0), and the
     reduction's own facts."""
     t_start = time.perf_counter()
+    system.require_time_domain("a state-space model")
     if not system.is_viscous:
         raise ParameterError(
             "hysteretic_stiffness is set (a loss factor: railpad_loss_factor, ballast_loss_factor or "

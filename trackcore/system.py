@@ -6,19 +6,24 @@ q: dofs [m, rad]; f: input forces [N] (wheel forces, positive pressing the rail
 down); y: outputs [m] (rail displacements under the loads, positive down).
 K_h is the imaginary (hysteretic) part of the stiffness, frequency-domain only.
 Time dependence e^{i omega t}.  Receptance H(omega) = L Z(omega)^{-1} B [m/N] with
-the dynamic stiffness Z = K + i K_h + i omega C - omega^2 M.
+the dynamic stiffness Z = K + i K_h + i omega C - omega^2 M, plus any
+frequency-dependent boundary terms Z_b(omega) at a few dofs (:class:`BoundaryStiffness`,
+e.g. the semi-infinite track at the model's ends), which make the system
+frequency-domain only.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .linalg import BandSolver, single_blas_thread, sparse_lu
+from .parameters import NumericalError, ParameterError
 
-__all__ = ["SecondOrderSystem", "log_frequencies", "BAND_SOLVER_MAX_HALF_BANDWIDTH"]
+__all__ = ["SecondOrderSystem", "BoundaryStiffness", "log_frequencies", "BAND_SOLVER_MAX_HALF_BANDWIDTH"]
 
 #: Frequency responses of matrices whose reverse Cuthill-McKee half bandwidth is at most
 #: this use the LAPACK band solver, wider ones SuperLU (crossover measured in
@@ -41,6 +46,27 @@ def _sparse(a, n):
     return sp.csr_matrix(a)
 
 
+@dataclass(frozen=True)
+class BoundaryStiffness:
+    """A frequency-dependent dynamic stiffness added to Z(omega) at ``dofs`` (k of them):
+    ``dynamic_stiffness(omega)`` -> (k, k) complex [N/m and rotational equivalents],
+    omega in rad/s; ``description`` names it in errors (e.g. "semi-infinite track ends")."""
+
+    dofs: tuple
+    dynamic_stiffness: Callable[[float], np.ndarray]
+    description: str = "frequency-dependent boundary stiffness"
+
+    def at(self, omega: float) -> np.ndarray:
+        """Z_b(omega) [N/m, ...], checked for shape and finiteness."""
+        k = len(self.dofs)
+        z = np.asarray(self.dynamic_stiffness(omega), dtype=complex)
+        if z.shape != (k, k):
+            raise ValueError(f"{self.description}: dynamic_stiffness gave shape {z.shape}, expected {(k, k)}")
+        if not np.all(np.isfinite(z)):
+            raise NumericalError(f"{self.description}: not finite at {omega / (2 * np.pi):g} Hz")
+        return z
+
+
 @dataclass
 class SecondOrderSystem:
     """Sparse second-order model with force inputs and displacement outputs.
@@ -51,7 +77,9 @@ class SecondOrderSystem:
     hysteretic_stiffness K_h (n, n) or None.  ``input_names``/``output_names``
     label the columns of B and rows of L; ``info`` carries model facts (mesh,
     node positions) for reports; ``banded``: the dofs are numbered along the track
-    (factorise in natural order, see :mod:`trackcore.linalg`)."""
+    (factorise in natural order, see :mod:`trackcore.linalg`); ``boundary``:
+    :class:`BoundaryStiffness` terms added to Z(omega) by :meth:`receptance` (a system
+    with any is frequency-domain only: :meth:`require_time_domain`)."""
 
     mass: sp.spmatrix
     damping: sp.spmatrix
@@ -63,6 +91,7 @@ class SecondOrderSystem:
     output_names: tuple[str, ...] = ("rail_displacement",)
     info: dict = field(default_factory=dict)
     banded: bool = False
+    boundary: tuple = ()
 
     def __post_init__(self):
         n = self.mass.shape[0]
@@ -82,6 +111,11 @@ class SecondOrderSystem:
             raise ValueError("input_names does not match the columns of input_matrix")
         if len(self.output_names) != self.output_matrix.shape[0]:
             raise ValueError("output_names does not match the rows of output_matrix")
+        self.boundary = tuple(self.boundary)
+        for term in self.boundary:
+            d = np.asarray(term.dofs)
+            if d.ndim != 1 or d.size == 0 or np.any((d < 0) | (d >= n)) or np.unique(d).size != d.size:
+                raise ValueError(f"{term.description}: dofs must be distinct indices in [0, {n}), got {term.dofs!r}")
 
     # ------------------------------------------------------------------ facts
     @property
@@ -96,21 +130,44 @@ class SecondOrderSystem:
 
     @property
     def is_viscous(self) -> bool:
-        """True when there is no hysteretic stiffness (time-domain capable)."""
-        return self.hysteretic_stiffness is None
+        """True when there is no hysteretic stiffness and no frequency-dependent boundary
+        term (time-domain capable)."""
+        return self.hysteretic_stiffness is None and not self.boundary
+
+    def require_time_domain(self, purpose: str = "a time-domain model") -> None:
+        """ParameterError when ``boundary`` terms are set: Z_b(omega) has no time-domain
+        realization here (use ends='free' or 'absorbing' for ``purpose``)."""
+        if self.boundary:
+            names = ", ".join(sorted({t.description for t in self.boundary}))
+            raise ParameterError(
+                f"{purpose} needs constant M, C, K, but this system has frequency-dependent boundary terms "
+                f"({names}): it is frequency-domain only; build it with ends='free' or ends='absorbing'")
+
+    def _boundary_pattern(self) -> sp.csr_matrix:
+        n = self.n_dofs
+        rows = [np.repeat(np.asarray(t.dofs), len(t.dofs)) for t in self.boundary]
+        cols = [np.tile(np.asarray(t.dofs), len(t.dofs)) for t in self.boundary]
+        if not rows:
+            return sp.csr_matrix((n, n))
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
 
     def dynamic_stiffness(self, omega: float) -> sp.csc_matrix:
-        """Z(omega) = K + i K_h + i omega C - omega^2 M [N/m], omega in rad/s."""
+        """Z(omega) = K + i K_h + i omega C - omega^2 M + Z_b(omega) [N/m], omega in rad/s."""
         z = self.stiffness - omega**2 * self.mass + 1j * omega * self.damping
         if self.hysteretic_stiffness is not None:
             z = z + 1j * self.hysteretic_stiffness
+        for t in self.boundary:
+            d = np.asarray(t.dofs)
+            r, c = np.meshgrid(d, d, indexing="ij")
+            z = z + sp.csr_matrix((t.at(omega).ravel(), (r.ravel(), c.ravel())), shape=z.shape)
         return sp.csc_matrix(z)
 
     def _bandwidth_order(self) -> np.ndarray:
         if self.banded:
             return np.arange(self.n_dofs)
         if "_rcm" not in self.__dict__:
-            pattern = (abs(self.mass) + abs(self.stiffness) + abs(self.damping)).tocsr()
+            pattern = (abs(self.mass) + abs(self.stiffness) + abs(self.damping) + self._boundary_pattern()).tocsr()
             self.__dict__["_rcm"] = reverse_cuthill_mckee(pattern, symmetric_mode=True)
         return self.__dict__["_rcm"]
 
@@ -136,10 +193,19 @@ class SecondOrderSystem:
         B = self.input_matrix[order]
         L = self.output_matrix[:, order]
         # one sparsity pattern for every frequency: Z(w) is formed on its data array alone
-        pattern = (abs(K) + abs(M) + abs(C)).tocsc()
+        bnd = self._boundary_pattern()[order][:, order]
+        pattern = (abs(K) + abs(M) + abs(C) + bnd).tocsc()
         pattern.sort_indices()
         at = pattern.tocoo()                      # entries in the pattern's (column-major) data order
         k, m, c = (np.asarray(a.tocsr()[at.row, at.col]).ravel() for a in (K, M, C))
+        # each boundary term's (k, k) block -> its places in the data array
+        where = sp.csr_matrix((np.arange(1, at.row.size + 1), (at.row, at.col)), shape=pattern.shape)
+        inverse = np.empty(self.n_dofs, dtype=int)
+        inverse[order] = np.arange(self.n_dofs)
+        slots = []
+        for t in self.boundary:
+            d = inverse[np.asarray(t.dofs)]
+            slots.append(np.asarray(where[np.repeat(d, d.size), np.tile(d, d.size)]).ravel() - 1)
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
         rhs = B.astype(complex)
         band = BandSolver(at.row, at.col, self.n_dofs)
@@ -147,6 +213,8 @@ class SecondOrderSystem:
         for i, fi in enumerate(f):
             w = 2 * np.pi * fi
             values = k - w**2 * m + 1j * w * c
+            for t, slot in zip(self.boundary, slots):
+                values[slot] += t.at(w).ravel()
             if narrow:
                 x = band.solve(values, rhs)
             else:
@@ -161,6 +229,8 @@ class SecondOrderSystem:
     def static_compliance(self) -> np.ndarray:
         """Static receptance L K^{-1} B [m/N], shape (n_outputs, n_inputs), with the
         real (elastic) stiffness K: a loss factor describes damping under vibration
-        and has no static meaning."""
+        and has no static meaning.  Not for a system with ``boundary`` terms (their
+        elastic part is not separated): ParameterError."""
+        self.require_time_domain("a static compliance from K alone")
         x = sparse_lu(self.stiffness, ordering=self.lu_ordering)(self.input_matrix)
         return self.output_matrix @ np.asarray(x).reshape(self.n_dofs, -1)

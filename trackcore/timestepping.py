@@ -48,6 +48,7 @@ class NewmarkIntegrator:
     (cached).  The system must be viscous (ParameterError otherwise)."""
 
     def __init__(self, system: SecondOrderSystem, *, factorize=None):
+        system.require_time_domain("time integration")
         if not system.is_viscous:
             raise ParameterError(
                 "hysteretic_stiffness is set (a loss factor > 0): time integration accepts viscous damping "

@@ -233,6 +233,7 @@ class NewmarkTrack:
     S = K + (2/h) C + (4/h^2) M, one sparse LU and S^{-1} B per step size."""
 
     def __init__(self, system):
+        system.require_time_domain("the Newmark reference")
         if not system.is_viscous:
             raise ParameterError("the Newmark reference accepts viscous damping only (no loss factor)")
         self._M = system.mass.tocsr()

@@ -49,6 +49,9 @@ OPTIONS = dict(
     absorbing_length=RAIL_OPTIONS["absorbing_length"]._replace(default=MODEL5_ABSORBING_LENGTH),
     absorbing_damping=RAIL_OPTIONS["absorbing_damping"]._replace(default=MODEL5_ABSORBING_DAMPING),
     absorbing_exponent=RAIL_OPTIONS["absorbing_exponent"]._replace(default=MODEL5_ABSORBING_EXPONENT),
+    ends=RAIL_OPTIONS["ends"]._replace(description=(
+        "'free' rail ends or 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone); the "
+        "semi-infinite ends of Models 2-4 are not available: the continuous ballast crosses the cut")),
     sleeper_element_length=ModelOption(
         0.1, "target sleeper (and lateral ballast) element length [m] (0.1: converged, "
         "benchmarks/model5_mesh_convergence.py)", "m", 0.01, 1.0, _MESH_REASON),
@@ -201,6 +204,11 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
     _check_interface(interface)
     rail = RailMesh.from_options(p, absorbing_length=absorbing_length, absorbing_damping=absorbing_damping,
                                  absorbing_exponent=absorbing_exponent, **rail_options)
+    if rail.semi_infinite is not None:
+        raise ParameterError(
+            f"ends={rail.ends!r} is not available for Model 5: its continuous ballast crosses the cut, so the "
+            "semi-infinite track beyond an end is not a chain of rail-only cuts (docs/track_ends.md); "
+            "use ends='free' or 'absorbing'")
     n_sleepers = rail.n_sleepers
     if 0.5 * p.sleeper_length > p.ballast_top_half_width + 1e-12:
         raise ParameterError(

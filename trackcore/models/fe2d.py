@@ -2,8 +2,8 @@
 
 One rail of IIE Timoshenko elements (:mod:`trackcore.elements`, consistent mass with
 rotary inertia) on ``n_sleepers`` discrete supports at spacing L_s, meshed by
-:class:`~trackcore.models.rail.RailMesh` (free or absorbing ends, load above a sleeper or
-at mid-span).  Each sleeper is a point mass M_s/2 joined to its rail node by the railpad
+:class:`~trackcore.models.rail.RailMesh` (free, absorbing or semi-infinite ends, load above
+a sleeper or at mid-span).  Each sleeper is a point mass M_s/2 joined to its rail node by the railpad
 (k_p, c_p) and to rigid ground by the ballast (k_b, c_b).
 
 dofs: rail node i -> (w_i, theta_i) at 2i, 2i+1 (w positive down [m], theta [rad]);
@@ -16,6 +16,7 @@ import scipy.sparse as sp
 
 from ..parameters import TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
+from ..track_ends import model_ends
 from .rail import END_DASHPOT_FACTORS, RAIL_OPTIONS, RailMesh
 
 __all__ = ["OPTIONS", "build", "dof_count"]
@@ -69,7 +70,9 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
 
     b = np.zeros((n, 1))
     b[2 * mesh.load_node, 0] = 1.0
+    ends = model_ends(p, mesh)       # the support of each bay beyond: Model 2's (pad, M_s/2, ballast)
     return SecondOrderSystem(
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
         input_matrix=b, output_matrix=b.T, info=dict(model="fe2d", **mesh.info()),
+        boundary=() if ends is None else (ends,),
     )

@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
+from ..track_ends import model_ends
 from .rail import RAIL_OPTIONS, RailMesh
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "sleeper_roll_inertia",
     "sleeper_modes",
     "seat_dynamic_stiffness",
+    "seat_stiffness_matrix",
     "build_rigid_sleeper",
     "build_flexible_sleeper",
     "INPUT_NAMES",
@@ -233,6 +235,17 @@ def seat_dynamic_stiffness(sleeper: SleeperMatrices, frequencies_hz, load: str =
     return out
 
 
+def seat_stiffness_matrix(sleeper: SleeperMatrices, railpad, omega: float) -> np.ndarray:
+    """Dynamic stiffness [N/m] (2x2) of one support seen by the two rails: the railpads
+    ``railpad`` (SpringDashpot, one per seat) in series with the sleeper on its ballast,
+    rail seat forces -> rail seat displacements (left, right), at ``omega`` [rad/s]."""
+    zp = railpad.dynamic_stiffness(omega)
+    g = sleeper.seats
+    zs = (sleeper.stiffness + 1j * sleeper.hysteretic_stiffness - omega**2 * sleeper.mass
+          + 1j * omega * sleeper.damping + zp * (g.T @ g))
+    return zp * np.eye(2) - zp**2 * (g @ np.linalg.solve(zs, g.T))
+
+
 def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, extra_info=None, **rail_options):
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
@@ -281,9 +294,13 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
                 n_ballast_springs_per_sleeper=sleeper.n_ballast_springs, ballast_each=sleeper.ballast_each,
                 rail_gauge_spacing=p.rail_gauge_spacing)
     info.update(extra_info or {})
+    pad = table2_inputs(p, model).railpad
+    ends = model_ends(p, mesh, rail_offsets=(0, 2 * n_nodes),
+                      seat_stiffness=lambda omega: seat_stiffness_matrix(sleeper, pad, omega))
     return SecondOrderSystem(
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
-        input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES, info=info)
+        input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES, info=info,
+        boundary=() if ends is None else (ends,))
 
 
 def build_rigid_sleeper(params: TrackParameters, **options) -> SecondOrderSystem:

@@ -13,6 +13,10 @@ mid-span of the bay to its right ("midspan").  Absorbing ends (``ends="absorbing
 viscous dashpots from the rail to rigid ground, so they work in the time domain too: end
 dashpots from the free rail's wave resistance at the pinned-pinned frequency plus a graded
 zone; their design and measured performance are in ``docs/absorbing_ends.md``.
+Non-reflecting ends (``ends="semi_infinite"`` or ``"semi_infinite_analytical"``) attach
+the dynamic stiffness of the semi-infinite periodic track beyond each end sleeper
+(:mod:`trackcore.track_ends`, ``docs/track_ends.md``): the model is then the infinite
+track in the frequency domain, and frequency-domain only.
 """
 from __future__ import annotations
 
@@ -26,7 +30,13 @@ from ..parameters import ModelOption, ParameterError, TrackParameters
 
 __all__ = ["RailMesh", "RAIL_OPTIONS", "END_DASHPOT_FACTORS", "ABSORBING_LENGTH", "ABSORBING_DAMPING",
            "ABSORBING_EXPONENT", "absorbing_dashpots", "rail_wave_resistance", "end_dashpots",
-           "absorbing_rail_damping", "rail_matrices"]
+           "absorbing_rail_damping", "rail_matrices", "END_OPTIONS", "SEMI_INFINITE_ENDS"]
+
+#: The values of the ``ends`` option.
+END_OPTIONS = ("free", "absorbing", "semi_infinite", "semi_infinite_analytical")
+#: ``ends`` values that attach the semi-infinite track (frequency domain only) -> the kind
+#: of :class:`trackcore.track_ends.TrackEnds`: the model's own FE track, or the exact rail.
+SEMI_INFINITE_ENDS = {"semi_infinite": "fe", "semi_infinite_analytical": "analytical"}
 
 #: End dashpots (c_w, c_theta) = these factors x the free rail's wave resistance
 #: (R_w, R_theta) at the pinned-pinned frequency (``docs/absorbing_ends.md``).
@@ -50,7 +60,10 @@ RAIL_OPTIONS = {
     "load_position": ModelOption(
         "sleeper", "'sleeper' (above the middle sleeper) or 'midspan' (middle of the bay right of it)"),
     "ends": ModelOption(
-        "free", "'free' rail ends or 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone)"),
+        "free", "'free' rail ends, 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone), "
+        "'semi_infinite' (the semi-infinite FE track of the same mesh attached at both end sleepers: the "
+        "infinite FE track; frequency domain only) or 'semi_infinite_analytical' (the same with the exact "
+        "Timoshenko rail beyond the ends; frequency domain only)"),
     "absorbing_length": ModelOption(
         ABSORBING_LENGTH, "length of each graded dashpot zone [m] (ends='absorbing')", "m", 0.01, 1000.0,
         "a zone of 2-4 m absorbs; it must also leave undamped track in the model (checked)"),
@@ -186,8 +199,8 @@ class RailMesh:
         if load_position == "midspan" and elements_per_span % 2:
             raise ParameterError(
                 f"elements_per_span must be even for a mid-span load (a node at mid-span), got {elements_per_span!r}")
-        if ends not in ("free", "absorbing"):
-            raise ParameterError(f"ends must be 'free' or 'absorbing', got {ends!r}")
+        if ends not in END_OPTIONS:
+            raise ParameterError(f"ends must be one of {', '.join(repr(e) for e in END_OPTIONS)}, got {ends!r}")
         mesh = cls(sleeper_spacing=params.sleeper_spacing, n_sleepers=int(n_sleepers),
                    elements_per_span=int(elements_per_span), load_position=load_position, ends=ends,
                    absorbing_length=_check_number("absorbing_length", absorbing_length, True),
@@ -238,6 +251,18 @@ class RailMesh:
             return None
         return absorbing_rail_damping(params, self.node_x, self.length, self.absorbing_length,
                                       self.absorbing_damping, self.absorbing_exponent, end_factors)
+
+    @property
+    def end_dofs(self) -> tuple[tuple[int, int], tuple[int, int]]:
+        """Rail dofs (w, theta) of the first and the last node (both above an end sleeper)."""
+        last = 2 * (self.n_nodes - 1)
+        return (0, 1), (last, last + 1)
+
+    @property
+    def semi_infinite(self) -> str | None:
+        """The :class:`~trackcore.track_ends.TrackEnds` kind of these ends ("fe" or
+        "analytical"), or None for free and absorbing ends."""
+        return SEMI_INFINITE_ENDS.get(self.ends)
 
     @staticmethod
     def node_count(n_sleepers, elements_per_span) -> int:

@@ -264,7 +264,9 @@ def check_frequencies(name, frequencies) -> list:
 
 
 def system_operators(system: SecondOrderSystem) -> dict:
-    """The sparse operators of ``system`` by name: K, M, C (and K_h when it is set), CSR."""
+    """The sparse operators of ``system`` by name: K, M, C (and K_h when it is set), CSR.
+    ParameterError for a system with frequency-dependent boundary terms."""
+    system.require_time_domain("a model reduction")
     ops = {"K": system.stiffness.tocsr(), "M": system.mass.tocsr(), "C": system.damping.tocsr()}
     if system.hysteretic_stiffness is not None:
         ops["Kh"] = system.hysteretic_stiffness.tocsr()

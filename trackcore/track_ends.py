@@ -1,0 +1,229 @@
+"""Non-reflecting track ends in the frequency domain: the dynamic stiffness of the
+semi-infinite periodic track beyond a cut through the rails at a sleeper.
+
+A model whose rail runs from its first sleeper to its last (:class:`~trackcore.models.
+rail.RailMesh`) continues the periodic track exactly when, at each end node, the
+semi-infinite track beyond it is attached: bays of one rail span plus the support (railpad,
+sleeper, ballast) at the far end of the span, repeated.  Its end dynamic stiffness Z(omega)
+(force and moment applied at the cut -> w, theta of each rail) follows from the Floquet
+waves going away from the cut (:mod:`trackcore.floquet`).  Two versions:
+
+* :func:`fe_end_stiffness` -- the semi-infinite FE track of the model's own mesh (rail
+  elements per span): with it a model of a few bays equals the infinite FE track to
+  round-off, for any load position within it;
+* :func:`analytical_end_stiffness` -- the exact Timoshenko rail between the supports
+  (the bay map of :func:`trackcore.analytical.discrete_receptance`): the only error left
+  is the FE mesh error of the model's interior.
+
+The support enters through its dynamic stiffness at the rail seats (one per rail, a
+``n_rails x n_rails`` matrix: the sleeper couples the rails of a 3D model); the default
+is Model 2's half sleeper on pad and ballast (:func:`trackcore.analytical.
+support_dynamic_stiffness`).  Dofs at a cut: (w_1, theta_1, w_2, theta_2, ...) [m, rad],
+rail by rail; Z in [N/m, N, N m per rad].  Derivation and measurements:
+``docs/track_ends.md``.  Frequency domain only (Z is not a polynomial in omega).
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import analytical
+from .floquet import semi_infinite_stiffness, split_floquet_waves
+from .models.rail import rail_matrices
+from .parameters import NumericalError, ParameterError, TrackParameters
+from .system import BoundaryStiffness
+
+__all__ = ["END_TYPES", "fe_end_stiffness", "analytical_end_stiffness", "rail_span_face_stiffness", "TrackEnds",
+           "model_ends"]
+
+#: The end stiffnesses :class:`TrackEnds` can attach: "fe" (the model's own semi-infinite FE
+#: track) and "analytical" (exact Timoshenko rail between the supports).
+END_TYPES = ("fe", "analytical")
+
+SeatStiffness = Callable[[float], np.ndarray]
+
+
+def _model2_seat(params: TrackParameters) -> SeatStiffness:
+    return lambda omega: np.atleast_2d(analytical.support_dynamic_stiffness(params, omega))
+
+
+def _seat(params, seat_stiffness, n_rails, omega) -> np.ndarray:
+    k = np.atleast_2d(np.asarray((seat_stiffness or _model2_seat(params))(omega), dtype=complex))
+    if k.shape != (n_rails, n_rails):
+        raise ParameterError(f"seat_stiffness must give a {n_rails}x{n_rails} matrix (n_rails={n_rails}), "
+                             f"got shape {k.shape}")
+    return k
+
+
+def _check(omega, side, n_rails):
+    w = float(omega)
+    if not (np.isfinite(w) and w >= 0):
+        raise ParameterError(f"omega must be finite and >= 0 rad/s, got {omega!r}")
+    if side not in ("right", "left"):
+        raise ParameterError(f"side must be 'right' or 'left', got {side!r}")
+    if isinstance(n_rails, bool) or int(n_rails) != n_rails or n_rails < 1:
+        raise ParameterError(f"n_rails must be an integer >= 1, got {n_rails!r}")
+    return w
+
+
+def _finite(z, what, omega):
+    if not np.all(np.isfinite(z)):
+        raise NumericalError(f"{what} is not finite at {omega / (2 * np.pi):g} Hz")
+    return z
+
+
+def _units(params: TrackParameters, n_rails: int):
+    """(d, f0): face dofs scaled to length units (theta L_s) and forces to EI / L_s^3."""
+    L = params.sleeper_spacing
+    return np.tile([1.0, L], n_rails), params.rail_bending_stiffness / L**3
+
+
+class TrackEnds:
+    """End dynamic stiffnesses of a model's two rail ends, evaluated together per
+    frequency: ``kind`` "fe" (rail of ``elements_per_span`` elements) or "analytical",
+    ``n_rails`` rails, supports of ``seat_stiffness(omega)`` [N/m] (n_rails x n_rails;
+    default Model 2's).  ``pair(omega)`` -> (Z_left, Z_right), ``block(omega)`` ->
+    block-diag(Z_left, Z_right) [N/m, N, N m], omega in rad/s."""
+
+    def __init__(self, params: TrackParameters, kind: str = "fe", *, elements_per_span: int = 8,
+                 seat_stiffness: SeatStiffness | None = None, n_rails: int = 1):
+        if kind not in END_TYPES:
+            raise ParameterError(f"kind must be one of {END_TYPES}, got {kind!r}")
+        _check(0.0, "right", n_rails)
+        self.params, self.kind, self.n_rails = params, kind, int(n_rails)
+        self.seat_stiffness = seat_stiffness
+        if kind == "fe":
+            n = int(elements_per_span)
+            if isinstance(elements_per_span, bool) or n != elements_per_span or n < 1:
+                raise ParameterError(f"elements_per_span must be an integer >= 1, got {elements_per_span!r}")
+            x = np.linspace(0.0, params.sleeper_spacing, n + 1)
+            k, kh, m = rail_matrices(params, x)
+            self._rail = ((k + 1j * kh).toarray(), m.toarray())
+        self.elements_per_span = int(elements_per_span)
+
+    # ---------------------------------------------------------------- FE semi-infinite track
+    def span_face_stiffness(self, omega: float) -> np.ndarray:
+        """One FE rail span condensed onto its end nodes, (w_0, theta_0, w_L, theta_L)
+        4x4 [N/m, N, N m], omega in rad/s."""
+        k, m = self._rail
+        d = k - omega**2 * m
+        b = [0, 1, d.shape[0] - 2, d.shape[0] - 1]
+        r = np.arange(2, d.shape[0] - 2)
+        if r.size == 0:
+            return d
+        return d[np.ix_(b, b)] - d[np.ix_(b, r)] @ np.linalg.solve(d[np.ix_(r, r)], d[np.ix_(r, b)])
+
+    def _fe_pair(self, w):
+        nr = self.n_rails
+        s = self.span_face_stiffness(w)
+        kseat = _seat(self.params, self.seat_stiffness, nr, w)
+        k = 2 * nr
+        span = np.zeros((2 * k, 2 * k), dtype=complex)
+        for r in range(nr):                                    # near face dofs first, rail by rail
+            idx = [2 * r, 2 * r + 1, k + 2 * r, k + 2 * r + 1]
+            span[np.ix_(idx, idx)] += s
+        d, f0 = _units(self.params, nr)
+        dd = np.concatenate([d, d])
+        out = []
+        # the model keeps the support at the cut: to the right each bay has its support at its far
+        # face (chain of cells 0, 1, ...), to the left at its near face (chain of cells -1, -2, ...)
+        for side, seat_w in (("left", 2 * np.arange(nr)), ("right", k + 2 * np.arange(nr))):
+            cell = span.copy()
+            cell[np.ix_(seat_w, seat_w)] += kseat
+            z_right, z_left = semi_infinite_stiffness(cell / dd[:, None] / dd[None, :] / f0, w,
+                                                      where=f" at {w / (2 * np.pi):g} Hz")
+            out.append(z_left if side == "left" else z_right)
+        unscale = f0 * d[:, None] * d[None, :]
+        return out[0] * unscale, out[1] * unscale
+
+    # ---------------------------------------------------------------- continuum rail
+    def _analytical_pair(self, w):
+        p, nr = self.params, self.n_rails
+        ei, gs, m, rho_i = analytical._rail(p)
+        L = p.sleeper_spacing
+        scale = np.array([1.0, L, L**2 / np.real(ei), L**3 / np.real(ei)])
+        a = scale[:, None] * analytical._state_matrix(ei, gs, m, rho_i, w) / scale[None, :]
+        e = sla.expm(a * L)
+        kseat = _seat(p, self.seat_stiffness, nr, w)
+        jump = np.eye(4 * nr, dtype=complex)
+        for r in range(nr):
+            for c in range(nr):
+                jump[4 * r + 3, 4 * c] += kseat[r, c] * scale[3]   # support reaction: Q jumps by + k w
+        span = np.kron(np.eye(nr), e)
+        T = jump @ span                            # just right of a support -> just right of the next
+        sc = np.tile(scale, nr)
+
+        def power(v):
+            return sum(analytical._power_flow(v[4 * r:4 * r + 4] / scale, w) for r in range(nr))
+
+        right, left = split_floquet_waves(T, power, where=f" at {w / (2 * np.pi):g} Hz")
+        left = span @ left                         # left chain: its state just left of the cut's support
+        disp = np.array([[4 * r, 4 * r + 1] for r in range(nr)]).ravel()       # w, psi
+        force = np.array([[4 * r + 3, 4 * r + 2] for r in range(nr)]).ravel()  # Q, M
+
+        def z(v, sign):
+            u = v[disp] / sc[disp, None]
+            f = sign * v[force] / sc[force, None]     # applied force, moment: -/+ (Q, M) at the cut
+            return np.linalg.solve(u.T, f.T).T
+
+        return z(left, 1.0), z(right, -1.0)
+
+    def pair(self, omega: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Z_left, Z_right) [N/m, N, N m], 2 n_rails square each, at ``omega`` [rad/s]:
+        the stiffness to add at the model's first and last rail node."""
+        w = _check(omega, "right", self.n_rails)
+        zl, zr = self._fe_pair(w) if self.kind == "fe" else self._analytical_pair(w)
+        return _finite(zl, "left end stiffness", w), _finite(zr, "right end stiffness", w)
+
+    def block(self, omega: float) -> np.ndarray:
+        """block-diag(Z_left, Z_right) [N/m, N, N m] at ``omega`` [rad/s]."""
+        return sla.block_diag(*self.pair(omega))
+
+
+def fe_end_stiffness(params: TrackParameters, omega: float, *, elements_per_span: int = 8,
+                     seat_stiffness: SeatStiffness | None = None, n_rails: int = 1,
+                     side: str = "right") -> np.ndarray:
+    """End dynamic stiffness Z [N/m, N, N m per rad] (2 n_rails square; dofs w, theta
+    per rail) of the semi-infinite FE track beyond a cut at a sleeper, at ``omega``
+    [rad/s]: bays of ``elements_per_span`` IIE rail elements and the support
+    ``seat_stiffness(omega)`` [N/m] at the far end, going to +x (``side="right"``: the
+    model's last node) or -x ("left": its first).  Default support: Model 2's."""
+    _check(omega, side, n_rails)
+    zl, zr = TrackEnds(params, "fe", elements_per_span=elements_per_span, seat_stiffness=seat_stiffness,
+                       n_rails=n_rails).pair(omega)
+    return zr if side == "right" else zl
+
+
+def analytical_end_stiffness(params: TrackParameters, omega: float, *, seat_stiffness: SeatStiffness | None = None,
+                             n_rails: int = 1, side: str = "right") -> np.ndarray:
+    """End dynamic stiffness Z [N/m, N, N m per rad] (2 n_rails square; dofs w, theta
+    per rail) of the semi-infinite track with the exact Timoshenko rail beyond a cut at a
+    sleeper, at ``omega`` [rad/s]; as :func:`fe_end_stiffness` otherwise."""
+    _check(omega, side, n_rails)
+    zl, zr = TrackEnds(params, "analytical", seat_stiffness=seat_stiffness, n_rails=n_rails).pair(omega)
+    return zr if side == "right" else zl
+
+
+def rail_span_face_stiffness(params: TrackParameters, omega: float, elements_per_span: int = 8) -> np.ndarray:
+    """One FE rail span (``elements_per_span`` IIE elements, L_s) condensed onto its end
+    nodes: 4x4 dynamic stiffness [N/m, N, N m] in (w_0, theta_0, w_L, theta_L) at
+    ``omega`` [rad/s]."""
+    return TrackEnds(params, "fe", elements_per_span=elements_per_span).span_face_stiffness(float(omega))
+
+
+def model_ends(params: TrackParameters, mesh, rail_offsets=(0,), seat_stiffness: SeatStiffness | None = None):
+    """The :class:`~trackcore.system.BoundaryStiffness` of a model's semi-infinite ends, or
+    None unless ``mesh.ends`` asks for them: ``mesh`` a
+    :class:`~trackcore.models.rail.RailMesh`, ``rail_offsets`` the first dof of each rail
+    in the model, ``seat_stiffness(omega)`` [N/m] the model's support at the rail seats
+    (n_rails square; default Model 2's).  Dofs: first node of each rail, then last."""
+    kind = mesh.semi_infinite
+    if kind is None:
+        return None
+    ends = TrackEnds(params, kind, elements_per_span=mesh.elements_per_span, seat_stiffness=seat_stiffness,
+                     n_rails=len(rail_offsets))
+    first, last = mesh.end_dofs
+    dofs = tuple(int(o + d) for end in (first, last) for o in rail_offsets for d in end)
+    return BoundaryStiffness(dofs, ends.block, f"semi-infinite track ends (ends={mesh.ends!r})")
