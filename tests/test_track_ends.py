@@ -11,7 +11,7 @@ from trackcore.models import ballast, fe2d, fe3d
 from trackcore.models.rail import RailMesh, rail_matrices
 from trackcore.parameters import ParameterError, TrackParameters, table2_inputs
 from trackcore.system import BoundaryStiffness, SecondOrderSystem, log_frequencies
-from trackcore.track_ends import TrackEnds, analytical_end_stiffness, fe_end_stiffness
+from trackcore.track_ends import TrackEnds, analytical_end_stiffness, fe_end_stiffness, rail_span_face_stiffness
 
 P = TrackParameters()
 
@@ -63,7 +63,7 @@ def test_fe_end_stiffness_solves_the_semi_infinite_chain_equation():
     bay (8 IIE elements + the Model 2 support at its far end) condensed onto its faces."""
     for f in [10.0, 400.0, 942.0, 2000.0]:
         w = 2 * np.pi * f
-        s = TrackEnds(P, "fe", elements_per_span=8).span_face_stiffness(w)
+        s = rail_span_face_stiffness(P, w, elements_per_span=8)
         s[2, 2] += an.support_dynamic_stiffness(P, w)
         z = fe_end_stiffness(P, w, elements_per_span=8)
         again = s[:2, :2] - s[:2, 2:] @ np.linalg.solve(s[2:, 2:] + z, s[2:, :2])
@@ -86,19 +86,19 @@ def test_fe_end_stiffness_converges_to_the_analytical_one():
 def test_analytical_ends_at_one_sleeper_give_the_discrete_receptance():
     """Reference: analytical.discrete_receptance (exact, Floquet on the bay transfer
     matrix with the jump at the load).  Both semi-infinite tracks joined at one support
-    (a sleeper load: Z_left + Z_right + k_d on w) give it to round-off at every grid
-    frequency (every third, and f_pp)."""
-    f = np.sort(np.append(log_frequencies()[::3], an.pinned_pinned_frequency(P)))
+    (a sleeper load: Z_left + Z_right + k_d on w) give it to 1e-9 at every third grid
+    frequency; at f_pp itself to 1e-6: there the undamped pinned-pinned wave has the
+    double multiplier -1 on the unit circle, whose eigenvectors both methods get only to
+    ~sqrt(machine epsilon)."""
+    pp = an.pinned_pinned_frequency(P)
+    f = np.append(log_frequencies()[::3], pp)
     ends = TrackEnds(P, "analytical")
-    h = []
-    for fi in f:
-        w = 2 * np.pi * fi
-        zl, zr = ends.pair(w)
-        z = zl + zr
-        z[0, 0] += an.support_dynamic_stiffness(P, w)
-        h.append(np.linalg.inv(z)[0, 0])
-    ref = an.discrete_receptance(P, f, "sleeper")
-    assert np.abs(np.array(h) / ref - 1).max() < 1e-9
+    zl, zr = ends.pairs(2 * np.pi * f)
+    z = zl + zr
+    z[:, 0, 0] += an.support_dynamic_stiffness(P, 2 * np.pi * f)
+    err = np.abs(np.linalg.inv(z)[:, 0, 0] / an.discrete_receptance(P, f, "sleeper") - 1)
+    assert err[:-1].max() < 1e-9
+    assert err[-1] < 1e-6
 
 
 # ------------------------------------------------------------------ a short model is the infinite FE track
@@ -113,6 +113,22 @@ def test_short_model_equals_infinite_fe_track_to_round_off(load_position, node):
                             ends="semi_infinite")
     ref = _bloch_receptance(P, f, 8, node)
     assert np.abs(h / ref - 1).max() < 1e-9
+
+
+def test_round_off_at_the_clamped_span_resonance():
+    """Reference: the Floquet-Bloch sum (_bloch_receptance).  At the first resonance of
+    one rail span clamped at both ends (1363 Hz with 8 elements), where the span's face
+    stiffness is singular for an undamped rail, the end stiffness (built from element
+    transfer matrices) still gives the infinite FE track to 1e-9."""
+    k, kh, m = rail_matrices(P, np.linspace(0.0, P.sleeper_spacing, 9))
+    inner = np.arange(2, 16)
+    import scipy.linalg as sla
+    lam = sla.eigh(k.toarray()[np.ix_(inner, inner)], m.toarray()[np.ix_(inner, inner)], eigvals_only=True)
+    f0 = np.sqrt(lam[0]) / (2 * np.pi)
+    assert 1000 < f0 < 2000
+    f = f0 + np.array([-1e-3, 0.0, 1e-9])
+    h = fe2d.build(P, n_sleepers=3, elements_per_span=8, ends="semi_infinite").receptance(f)[:, 0, 0]
+    assert np.abs(h / _bloch_receptance(P, f, 8, 0) - 1).max() < 1e-9
 
 
 def test_receptance_does_not_depend_on_model_length_or_load_bay():

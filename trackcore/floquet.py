@@ -23,7 +23,8 @@ import scipy.linalg as sla
 
 from .parameters import NumericalError
 
-__all__ = ["split_floquet_waves", "face_transfer_matrix", "face_power_flow", "semi_infinite_stiffness"]
+__all__ = ["split_floquet_waves", "face_transfer_matrix", "face_power_flow", "semi_infinite_stiffness",
+           "transfer_end_stiffness"]
 
 
 def split_floquet_waves(T: np.ndarray, power_flow: Callable[[np.ndarray], float], *, tol: float = 1e-9,
@@ -55,14 +56,17 @@ def split_floquet_waves(T: np.ndarray, power_flow: Callable[[np.ndarray], float]
 
 
 def face_transfer_matrix(face_stiffness: np.ndarray) -> np.ndarray:
-    """Transfer matrix T (2k x 2k) of a cell from its face dynamic stiffness S (2k x 2k,
-    near face dofs first): (u_{n+1}, f_{n+1}) = T (u_n, f_n), f_n the force applied to
-    cell n at its near face (units of S: force per displacement)."""
-    k = face_stiffness.shape[0] // 2
-    s11, s12 = face_stiffness[:k, :k], face_stiffness[:k, k:]
-    s21, s22 = face_stiffness[k:, :k], face_stiffness[k:, k:]
+    """Transfer matrix T (2k x 2k; stacked (..., 2k, 2k) for stacked S) of a cell from its
+    face dynamic stiffness S (near face dofs first): (u_{n+1}, f_{n+1}) = T (u_n, f_n),
+    f_n the force applied to cell n at its near face (units of S: force per displacement)."""
+    s = np.asarray(face_stiffness)
+    k = s.shape[-1] // 2
+    s11, s12 = s[..., :k, :k], s[..., :k, k:]
+    s21, s22 = s[..., k:, :k], s[..., k:, k:]
     inv12 = np.linalg.inv(s12)
-    return np.block([[-inv12 @ s11, inv12], [-s21 + s22 @ inv12 @ s11, -s22 @ inv12]])
+    top = np.concatenate([-inv12 @ s11, inv12], axis=-1)
+    bottom = np.concatenate([-s21 + s22 @ inv12 @ s11, -s22 @ inv12], axis=-1)
+    return np.concatenate([top, bottom], axis=-2)
 
 
 def face_power_flow(v: np.ndarray, omega: float) -> float:
@@ -72,18 +76,54 @@ def face_power_flow(v: np.ndarray, omega: float) -> float:
     return 0.5 * float(np.real(np.vdot(1j * omega * v[:k], v[k:])))
 
 
-def semi_infinite_stiffness(face_stiffness: np.ndarray, omega: float, *, where: str = "") -> tuple[np.ndarray, np.ndarray]:
+#: Eigenvector matrices of T with a larger 2-norm condition number fall back to the Schur
+#: split of :func:`split_floquet_waves` (nearly coincident multipliers, e.g. at a band edge).
+EIGENVECTOR_CONDITION_LIMIT = 1e8
+
+
+def semi_infinite_stiffness(face_stiffness: np.ndarray, omega, *, tol: float = 1e-9,
+                            where: str = "") -> tuple[np.ndarray, np.ndarray]:
     """End dynamic stiffnesses (Z_right, Z_left), k x k each (units of the face
     stiffness S, near face dofs first), of the chains of this cell at ``omega``
     [rad/s]: Z_right u = the force to apply at face 0 of the chain of cells 0, 1, 2, ...
     going to +x; Z_left u = the force to apply at the far face of the chain of cells
     -1, -2, ... going to -x.  Only outgoing Floquet waves; complex symmetric for a
-    reciprocal cell."""
-    k = face_stiffness.shape[0] // 2
-    T = face_transfer_matrix(face_stiffness)
-    right, left = split_floquet_waves(T, lambda v: face_power_flow(v, omega), where=where)
-    z_right = np.linalg.solve(right[:k].T, right[k:].T).T        # F U^{-1}
-    # cells to the left: the force on the model's first cell is -(S21 u_{-1} + S22 u_0) = f_0, so the
-    # force to apply on the chain at its end is -f_0
-    z_left = -np.linalg.solve(left[:k].T, left[k:].T).T
-    return z_right, z_left
+    reciprocal cell.  Stacked S (n_freq, 2k, 2k) with omega (n_freq,) give stacked Z
+    (:func:`transfer_end_stiffness` of :func:`face_transfer_matrix`)."""
+    return transfer_end_stiffness(face_transfer_matrix(np.asarray(face_stiffness, dtype=complex)), omega,
+                                  tol=tol, where=where)
+
+
+def transfer_end_stiffness(transfer: np.ndarray, omega, *, tol: float = 1e-9,
+                           where: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """(Z_right, Z_left) as :func:`semi_infinite_stiffness`, from the cell's transfer
+    matrix T (2k x 2k or stacked (n_freq, 2k, 2k)) on the face state (u, f).
+
+    The waves are split as :func:`split_floquet_waves` does (the k multipliers inside
+    the unit circle go to +x); from one batched eigen-decomposition where its
+    eigenvectors are well conditioned and no multiplier is on the unit circle, else by
+    :func:`split_floquet_waves` itself (Schur vectors, or power flow)."""
+    T = np.asarray(transfer, dtype=complex)
+    single = T.ndim == 2
+    T = T[None] if single else T
+    w = np.broadcast_to(np.atleast_1d(np.asarray(omega, dtype=float)), T.shape[:1])
+    k = T.shape[-1] // 2
+    if not np.all(np.isfinite(T)):
+        raise NumericalError(f"non-finite transfer matrix{where}: a cell's coupling block is singular")
+    lam, vec = np.linalg.eig(T)
+    logm = np.log(np.abs(lam))
+    order = np.argsort(logm, axis=-1)
+    cond = np.linalg.cond(vec)
+    right = np.take_along_axis(vec, order[:, None, :k], axis=-1)
+    left = np.take_along_axis(vec, order[:, None, k:], axis=-1)
+    for i in range(T.shape[0]):
+        if not (np.all(np.abs(logm[i]) > tol) and cond[i] < EIGENVECTOR_CONDITION_LIMIT
+                and logm[i, order[i, k - 1]] < 0 < logm[i, order[i, k]]):
+            here = where or f" at {w[i] / (2 * np.pi):g} Hz"
+            right[i], left[i] = split_floquet_waves(T[i], lambda v, wi=w[i]: face_power_flow(v, wi), tol=tol,
+                                                    where=here)
+    # F U^{-1}; cells to the left: the force on cell 0 is -(S21 u_{-1} + S22 u_0) = f_0, so the force
+    # to apply on that chain at its end is -f_0
+    z_right = np.swapaxes(np.linalg.solve(np.swapaxes(right[:, :k], 1, 2), np.swapaxes(right[:, k:], 1, 2)), 1, 2)
+    z_left = -np.swapaxes(np.linalg.solve(np.swapaxes(left[:, :k], 1, 2), np.swapaxes(left[:, k:], 1, 2)), 1, 2)
+    return (z_right[0], z_left[0]) if single else (z_right, z_left)

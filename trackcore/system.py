@@ -50,20 +50,30 @@ def _sparse(a, n):
 class BoundaryStiffness:
     """A frequency-dependent dynamic stiffness added to Z(omega) at ``dofs`` (k of them):
     ``dynamic_stiffness(omega)`` -> (k, k) complex [N/m and rotational equivalents],
-    omega in rad/s; ``description`` names it in errors (e.g. "semi-infinite track ends")."""
+    omega in rad/s; ``description`` names it in errors (e.g. "semi-infinite track ends");
+    ``batch(omegas)`` -> (n, k, k), optional, the same for many frequencies at once."""
 
     dofs: tuple
     dynamic_stiffness: Callable[[float], np.ndarray]
     description: str = "frequency-dependent boundary stiffness"
+    batch: Callable[[np.ndarray], np.ndarray] | None = None
 
-    def at(self, omega: float) -> np.ndarray:
-        """Z_b(omega) [N/m, ...], checked for shape and finiteness."""
+    def at(self, omega) -> np.ndarray:
+        """Z_b(omega) [N/m, ...] (k, k) for a scalar omega [rad/s], (n, k, k) for an
+        array, checked for shape and finiteness."""
         k = len(self.dofs)
-        z = np.asarray(self.dynamic_stiffness(omega), dtype=complex)
-        if z.shape != (k, k):
-            raise ValueError(f"{self.description}: dynamic_stiffness gave shape {z.shape}, expected {(k, k)}")
-        if not np.all(np.isfinite(z)):
-            raise NumericalError(f"{self.description}: not finite at {omega / (2 * np.pi):g} Hz")
+        w = np.asarray(omega, dtype=float)
+        if w.ndim == 0:
+            z = np.asarray(self.dynamic_stiffness(float(w)), dtype=complex)
+        elif self.batch is not None:
+            z = np.asarray(self.batch(w), dtype=complex)
+        else:
+            z = np.stack([np.asarray(self.dynamic_stiffness(float(wi)), dtype=complex) for wi in w])
+        if z.shape != w.shape + (k, k):
+            raise ValueError(f"{self.description}: dynamic_stiffness gave shape {z.shape}, expected {w.shape + (k, k)}")
+        bad = ~np.isfinite(z.reshape(-1, k * k)).all(axis=1)
+        if bad.any():
+            raise NumericalError(f"{self.description}: not finite at {np.ravel(w)[bad][0] / (2 * np.pi):g} Hz")
         return z
 
 
@@ -206,6 +216,7 @@ class SecondOrderSystem:
         for t in self.boundary:
             d = inverse[np.asarray(t.dofs)]
             slots.append(np.asarray(where[np.repeat(d, d.size), np.tile(d, d.size)]).ravel() - 1)
+        z_b = [t.at(2 * np.pi * f).reshape(f.size, -1) for t in self.boundary]
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
         rhs = B.astype(complex)
         band = BandSolver(at.row, at.col, self.n_dofs)
@@ -213,8 +224,8 @@ class SecondOrderSystem:
         for i, fi in enumerate(f):
             w = 2 * np.pi * fi
             values = k - w**2 * m + 1j * w * c
-            for t, slot in zip(self.boundary, slots):
-                values[slot] += t.at(w).ravel()
+            for slot, z in zip(slots, z_b):
+                values[slot] += z[i]
             if narrow:
                 x = band.solve(values, rhs)
             else:

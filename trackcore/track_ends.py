@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from . import analytical
-from .floquet import semi_infinite_stiffness, split_floquet_waves
+from .floquet import face_transfer_matrix, transfer_end_stiffness
 from .models.rail import rail_matrices
 from .parameters import NumericalError, ParameterError, TrackParameters
 from .system import BoundaryStiffness
@@ -100,86 +100,111 @@ class TrackEnds:
                 raise ParameterError(f"elements_per_span must be an integer >= 1, got {elements_per_span!r}")
             x = np.linspace(0.0, params.sleeper_spacing, n + 1)
             k, kh, m = rail_matrices(params, x)
-            self._rail = ((k + 1j * kh).toarray(), m.toarray())
+            k, m = (k + 1j * kh).toarray(), m.toarray()
+            b = np.array([0, 1, 2 * n, 2 * n + 1])
+            r = np.arange(2, 2 * n)
+            # blocks of K and M: faces b, interior r (condensed per frequency)
+            self._rail = tuple((a[np.ix_(b, b)], a[np.ix_(b, r)], a[np.ix_(r, b)], a[np.ix_(r, r)]) for a in (k, m))
+            ke, khe, me = rail_matrices(params, x[:2])
+            self._element = ((ke + 1j * khe).toarray(), me.toarray())
         self.elements_per_span = int(elements_per_span)
 
     # ---------------------------------------------------------------- FE semi-infinite track
-    def span_face_stiffness(self, omega: float) -> np.ndarray:
+    def span_face_stiffness(self, omega) -> np.ndarray:
         """One FE rail span condensed onto its end nodes, (w_0, theta_0, w_L, theta_L)
-        4x4 [N/m, N, N m], omega in rad/s."""
-        k, m = self._rail
-        d = k - omega**2 * m
-        b = [0, 1, d.shape[0] - 2, d.shape[0] - 1]
-        r = np.arange(2, d.shape[0] - 2)
-        if r.size == 0:
-            return d
-        return d[np.ix_(b, b)] - d[np.ix_(b, r)] @ np.linalg.solve(d[np.ix_(r, r)], d[np.ix_(r, b)])
+        4x4 [N/m, N, N m] (stacked (n, 4, 4) for n frequencies), omega in rad/s."""
+        w2 = np.asarray(omega, dtype=float)[..., None, None] ** 2
+        (kbb, kbr, krb, krr), (mbb, mbr, mrb, mrr) = self._rail
+        if krr.size == 0:
+            return kbb - w2 * mbb
+        return kbb - w2 * mbb - (kbr - w2 * mbr) @ np.linalg.solve(krr - w2 * mrr, krb - w2 * mrb)
 
-    def _fe_pair(self, w):
+    def _fe_pairs(self, w):
         nr = self.n_rails
-        s = self.span_face_stiffness(w)
-        kseat = _seat(self.params, self.seat_stiffness, nr, w)
         k = 2 * nr
-        span = np.zeros((2 * k, 2 * k), dtype=complex)
-        for r in range(nr):                                    # near face dofs first, rail by rail
-            idx = [2 * r, 2 * r + 1, k + 2 * r, k + 2 * r + 1]
-            span[np.ix_(idx, idx)] += s
         d, f0 = _units(self.params, nr)
-        dd = np.concatenate([d, d])
-        out = []
-        # the model keeps the support at the cut: to the right each bay has its support at its far
-        # face (chain of cells 0, 1, ...), to the left at its near face (chain of cells -1, -2, ...)
-        for side, seat_w in (("left", 2 * np.arange(nr)), ("right", k + 2 * np.arange(nr))):
-            cell = span.copy()
-            cell[np.ix_(seat_w, seat_w)] += kseat
-            z_right, z_left = semi_infinite_stiffness(cell / dd[:, None] / dd[None, :] / f0, w,
-                                                      where=f" at {w / (2 * np.pi):g} Hz")
-            out.append(z_left if side == "left" else z_right)
-        unscale = f0 * d[:, None] * d[None, :]
-        return out[0] * unscale, out[1] * unscale
+        # one element's transfer matrix on (w, theta L, F L^3/EI, M L^2/EI), raised to the
+        # elements per span: the span's transfer matrix, without the span's face stiffness (which is
+        # singular at the clamped-span resonances, 1357 Hz for Table 1)
+        ke, me = self._element
+        de = (ke[None] - w[:, None, None] ** 2 * me[None]) / (f0 * np.outer(np.tile(d[:2], 2), np.tile(d[:2], 2)))
+        span = np.linalg.matrix_power(face_transfer_matrix(de), self.elements_per_span)
+        T = np.zeros((w.size, 2 * k, 2 * k), dtype=complex)
+        for r in range(nr):                  # state (u, f) = (w_1, theta_1, w_2, ..., F_1, M_1, F_2, ...)
+            idx = np.array([2 * r, 2 * r + 1, k + 2 * r, k + 2 * r + 1])
+            T[:, idx[:, None], idx[None, :]] = span
+        return self._with_supports(T, w, d, f0)
 
     # ---------------------------------------------------------------- continuum rail
-    def _analytical_pair(self, w):
+    def _analytical_pairs(self, w):
         p, nr = self.params, self.n_rails
+        k = 2 * nr
         ei, gs, m, rho_i = analytical._rail(p)
         L = p.sleeper_spacing
+        d, f0 = _units(p, nr)
+        # the bay map of analytical.discrete_receptance on s = (w, psi L, M L^2/EI, Q L^3/EI), changed
+        # to the face state (u, f) = (w, theta L, F L^3/EI, M L^2/EI) with the force and moment applied
+        # to the rail beyond the cut, (F, M_applied) = -(Q, M): the same units as the FE bay's
         scale = np.array([1.0, L, L**2 / np.real(ei), L**3 / np.real(ei)])
-        a = scale[:, None] * analytical._state_matrix(ei, gs, m, rho_i, w) / scale[None, :]
-        e = sla.expm(a * L)
-        kseat = _seat(p, self.seat_stiffness, nr, w)
-        jump = np.eye(4 * nr, dtype=complex)
+        a = np.stack([scale[:, None] * analytical._state_matrix(ei, gs, m, rho_i, wi) / scale[None, :] for wi in w])
+        to_face = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, -1], [0, 0, -1, 0]], dtype=float)
+        span = to_face @ sla.expm(a * L) @ to_face.T           # to_face is its own inverse's transpose
+        T = np.zeros((w.size, 2 * k, 2 * k), dtype=complex)
         for r in range(nr):
-            for c in range(nr):
-                jump[4 * r + 3, 4 * c] += kseat[r, c] * scale[3]   # support reaction: Q jumps by + k w
-        span = np.kron(np.eye(nr), e)
-        T = jump @ span                            # just right of a support -> just right of the next
-        sc = np.tile(scale, nr)
+            idx = np.array([2 * r, 2 * r + 1, k + 2 * r, k + 2 * r + 1])
+            T[:, idx[:, None], idx[None, :]] = span
+        return self._with_supports(T, w, d, f0)
 
-        def power(v):
-            return sum(analytical._power_flow(v[4 * r:4 * r + 4] / scale, w) for r in range(nr))
+    def _with_supports(self, T, w, d, f0):
+        """(Z_left, Z_right) [N/m, N, N m] from the span transfer matrices T (scaled face
+        state) and the supports at the far end of each span."""
+        nr = self.n_rails
+        k = 2 * nr
+        kseat = np.stack([_seat(self.params, self.seat_stiffness, nr, wi) for wi in w]) / f0
+        seat_w = 2 * np.arange(nr)
+        # the support at the far end of the span: the force on the next bay loses k_seat w
+        jump = np.tile(np.eye(2 * k, dtype=complex), (w.size, 1, 1))
+        jump[:, (k + seat_w)[:, None], seat_w[None, :]] = -kseat
+        z_right, z_left = transfer_end_stiffness(jump @ T, w)
+        # the chain of these bays going to -x ends at a support (its last bay's far end), but the
+        # model keeps the support at the cut: take it off the left end stiffness
+        z_left[:, seat_w[:, None], seat_w[None, :]] -= kseat
+        unscale = f0 * d[:, None] * d[None, :]
+        return z_left * unscale, z_right * unscale
 
-        right, left = split_floquet_waves(T, power, where=f" at {w / (2 * np.pi):g} Hz")
-        left = span @ left                         # left chain: its state just left of the cut's support
-        disp = np.array([[4 * r, 4 * r + 1] for r in range(nr)]).ravel()       # w, psi
-        force = np.array([[4 * r + 3, 4 * r + 2] for r in range(nr)]).ravel()  # Q, M
-
-        def z(v, sign):
-            u = v[disp] / sc[disp, None]
-            f = sign * v[force] / sc[force, None]     # applied force, moment: -/+ (Q, M) at the cut
-            return np.linalg.solve(u.T, f.T).T
-
-        return z(left, 1.0), z(right, -1.0)
+    def pairs(self, omega) -> tuple[np.ndarray, np.ndarray]:
+        """(Z_left, Z_right) [N/m, N, N m], stacked (n_freq, 2 n_rails, 2 n_rails), at
+        the angular frequencies ``omega`` [rad/s]: the stiffnesses to add at the model's
+        first and last rail node."""
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        for wi in w:
+            _check(wi, "right", self.n_rails)
+        if self.kind == "fe":
+            zl, zr = self._fe_pairs(w)
+        else:
+            zl, zr = self._analytical_pairs(w)
+        for z, what in ((zl, "left end stiffness"), (zr, "right end stiffness")):
+            bad = ~np.all(np.isfinite(z), axis=(1, 2))
+            if bad.any():
+                _finite(z[bad][0], what, w[bad][0])
+        return zl, zr
 
     def pair(self, omega: float) -> tuple[np.ndarray, np.ndarray]:
-        """(Z_left, Z_right) [N/m, N, N m], 2 n_rails square each, at ``omega`` [rad/s]:
-        the stiffness to add at the model's first and last rail node."""
-        w = _check(omega, "right", self.n_rails)
-        zl, zr = self._fe_pair(w) if self.kind == "fe" else self._analytical_pair(w)
-        return _finite(zl, "left end stiffness", w), _finite(zr, "right end stiffness", w)
+        """(Z_left, Z_right) [N/m, N, N m], 2 n_rails square each, at ``omega`` [rad/s]."""
+        zl, zr = self.pairs([omega])
+        return zl[0], zr[0]
+
+    def blocks(self, omega) -> np.ndarray:
+        """block-diag(Z_left, Z_right) [N/m, N, N m], stacked over ``omega`` [rad/s]."""
+        zl, zr = self.pairs(omega)
+        k = zl.shape[-1]
+        out = np.zeros((zl.shape[0], 2 * k, 2 * k), dtype=complex)
+        out[:, :k, :k], out[:, k:, k:] = zl, zr
+        return out
 
     def block(self, omega: float) -> np.ndarray:
         """block-diag(Z_left, Z_right) [N/m, N, N m] at ``omega`` [rad/s]."""
-        return sla.block_diag(*self.pair(omega))
+        return self.blocks([omega])[0]
 
 
 def fe_end_stiffness(params: TrackParameters, omega: float, *, elements_per_span: int = 8,
@@ -226,4 +251,4 @@ def model_ends(params: TrackParameters, mesh, rail_offsets=(0,), seat_stiffness:
                      n_rails=len(rail_offsets))
     first, last = mesh.end_dofs
     dofs = tuple(int(o + d) for end in (first, last) for o in rail_offsets for d in end)
-    return BoundaryStiffness(dofs, ends.block, f"semi-infinite track ends (ends={mesh.ends!r})")
+    return BoundaryStiffness(dofs, ends.block, f"semi-infinite track ends (ends={mesh.ends!r})", batch=ends.blocks)
