@@ -7,7 +7,8 @@ pinned-pinned band 890-1030 Hz ("out"), and on a dense grid (the 400 points plus
 850-1100 Hz every 0.25 Hz, "dense"; for the mid-span load the 2 Hz either side of the
 pinned-pinned frequency are left out of "dense", because there the analytical mid-span
 receptance of the Table 1 track is singular).  Also the mesh alone: an exactly infinite
-FE track (Floquet on one FE bay) against the analytical one.
+FE track (3 sleepers with semi-infinite FE track ends, ``benchmarks/track_ends.py``)
+against the analytical one.
 
 Run:  python benchmarks/absorbing_ends.py [--elements 16] [--quick]
 """
@@ -25,41 +26,11 @@ from trackcore.system import log_frequencies
 
 
 def infinite_fe_receptance(params: TrackParameters, f_hz, elements_per_span: int, load_position: str):
-    """Receptance [m/N] of the infinite periodic FE track (same IIE rail mesh): one bay
-    condensed to its end nodes, Floquet waves of its transfer matrix, the semi-infinite
-    track on each side as a 2x2 end stiffness.  Frequency domain only (a diagnostic)."""
-    L, n = params.sleeper_spacing, elements_per_span
-    x = np.linspace(0.0, L, n + 1)
-    k, kh, m = rail.rail_matrices(params, x)
-    k, m = (k + 1j * kh).toarray(), m.toarray()
-    s = np.diag([1.0, 1 / L, 1.0, 1 / L])            # theta in length units for conditioning
-    node = 0 if load_position == "sleeper" else n // 2
-    out = np.empty(len(f_hz), complex)
-    for i, f in enumerate(f_hz):
-        w = 2 * np.pi * f
-        d = k - w**2 * m
-        kd = an.support_dynamic_stiffness(params, w)
-        if load_position == "sleeper":      # bay from support to support, half support at each end
-            d[0, 0] += kd / 2
-            d[2 * n, 2 * n] += kd / 2
-        else:                               # bay from mid-span to mid-span, support in the middle
-            d[2 * node, 2 * node] += kd
-        b = [0, 1, 2 * n, 2 * n + 1]
-        r = [j for j in range(d.shape[0]) if j not in b]
-        sb = d[np.ix_(b, b)] - d[np.ix_(b, r)] @ np.linalg.solve(d[np.ix_(r, r)], d[np.ix_(r, b)])
-        sb = s @ sb @ s
-        a11, a12, a21, a22 = sb[:2, :2], sb[:2, 2:], sb[2:, :2], sb[2:, 2:]
-        a12i = np.linalg.inv(a12)
-        t = np.block([[-a12i @ a11, a12i], [-a21 + a22 @ a12i @ a11, -a22 @ a12i]])
-        lam, v = np.linalg.eig(t)
-        logm = np.log(np.abs(lam))
-        power = [0.5 * np.real(np.vdot(1j * w * v[:2, j], v[2:, j])) for j in range(4)]
-        right = np.where(np.abs(logm) > 1e-7, logm < 0, np.array(power) > 0)
-        vr = v[:, right]
-        z = vr[2:] @ np.linalg.inv(vr[:2])
-        zl = np.diag([1, -1]) @ z @ np.diag([1, -1])
-        out[i] = np.linalg.inv(z + zl)[0, 0]
-    return out
+    """Receptance [m/N] of the infinite periodic FE track (same IIE rail mesh): Model 2
+    of 3 sleepers with the semi-infinite FE track attached at both ends
+    (``ends="semi_infinite"``, ``docs/track_ends.md``).  Frequency domain only."""
+    return fe2d.build(params, n_sleepers=3, elements_per_span=elements_per_span, load_position=load_position,
+                      ends="semi_infinite").receptance(f_hz)[:, 0, 0]
 
 
 def main(argv=None):

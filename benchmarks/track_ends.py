@@ -13,7 +13,9 @@ is singular), above a sleeper and at mid-span:
   n = 8 .. 64 rail elements per span.
 
 Then the time of a 400-frequency receptance of short models against the 67-sleeper
-default (free ends, n = 8), measured side by side, with the load average.
+default (free ends, n = 8), measured side by side, with the load average; and for
+Models 3 and 4 the difference of the 67-sleeper free and absorbing models from the
+infinite FE track of the same mesh (5 sleepers with semi-infinite ends), and the time.
 
 Run:  python benchmarks/track_ends.py [--quick]
 """
@@ -26,6 +28,7 @@ import time
 import numpy as np
 
 from trackcore import analytical as an
+from trackcore import registry
 from trackcore.models import fe2d
 from trackcore.parameters import TrackParameters
 from trackcore.system import log_frequencies
@@ -56,6 +59,7 @@ def load_average() -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer meshes, no 9-sleeper rows")
+    ap.add_argument("--only-3d", action="store_true", help="only the 3D models' part")
     args = ap.parse_args(argv)
     p = TrackParameters()
     grid = log_frequencies()
@@ -63,6 +67,12 @@ def main(argv=None):
     ref = {lp: (an.discrete_receptance(p, grid, lp), an.discrete_receptance(p, dense, lp))
            for lp in ("sleeper", "midspan")}
     print(f"f_pp = {an.pinned_pinned_frequency(p):.1f} Hz; load average {load_average()}")
+    if not args.only_3d:
+        model2(p, grid, dense, ref, args)
+    models_3d(p, grid)
+
+
+def model2(p, grid, dense, ref, args):
     print(f"{'ends':>26} {'sleepers':>8} {'n':>3} | {'sleeper: out':>12} {'in':>6} {'at Hz':>6} {'dense':>6} | "
           f"{'mid-span: out':>13} {'in':>6} {'at Hz':>6} {'dense':>6}")
     cases = [("free", 31, 8), ("free", 31, 16), ("absorbing", 31, 8), ("absorbing", 31, 16)]
@@ -90,6 +100,32 @@ def main(argv=None):
         t = float(np.median(ts))
         base = base or t
         print(f"{ends:>26} {ns:3d} sleepers n = {n:2d}: {t:6.3f} s  ({t / base:4.2f} x the 67-sleeper default)")
+    print(f"load average {load_average()}")
+
+
+def models_3d(p, grid):
+    print("\n3D models, symmetric load above a sleeper: |H| difference [%] from the infinite FE track of the same "
+          "mesh (5 sleepers, ends='semi_infinite', n = 8), and the 400-frequency time (median of 3) beside the "
+          "67-sleeper default")
+    for name in ("fe3d_rigid_sleeper", "fe3d_flexible_sleeper"):
+        exact = registry.receptance(name, p, grid, n_sleepers=5, ends="semi_infinite")
+        band = (grid >= BAND[0]) & (grid <= BAND[1])
+        for ends in ("free", "absorbing"):
+            h = registry.receptance(name, p, grid, ends=ends)
+            e = 100 * np.abs(np.abs(h) - np.abs(exact)) / np.abs(exact)
+            print(f"  {name:>22} 67 sleepers {ends:>9}: out {e[~band].max():6.2f} in {e[band].max():6.2f}")
+        times = {}
+        for label, opts in (("67 sleepers free n = 8", {}),
+                            ("5 sleepers semi_infinite n = 32", dict(n_sleepers=5, elements_per_span=32,
+                                                                     ends="semi_infinite"))):
+            ts = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                registry.receptance(name, p, grid, **opts)
+                ts.append(time.perf_counter() - t0)
+            times[label] = float(np.median(ts))
+        base = next(iter(times.values()))
+        print("  " + "; ".join(f"{k}: {v:.3f} s ({v / base:.2f} x)" for k, v in times.items()))
     print(f"load average {load_average()}")
 
 

@@ -160,17 +160,22 @@ def test_3d_short_model_equals_long_absorbing_model(build, name):
     assert np.abs(short - long_).max() < 1e-6 * np.abs(long_).max(), name
 
 
-def test_3d_symmetric_load_matches_model_2_for_rigid_sleepers_with_full_mass():
-    """Reference: Model 2's semi-infinite track (analytical end stiffness and the
-    discrete analytical receptance): Model 3 under equal wheel loads is a Model 2 track
-    whose half sleeper is M_s/2 with ballast k_b, so its ends='semi_infinite_analytical'
-    response with 32 elements per span is within 0.2 % of analytical_discrete outside
-    the pinned-pinned band."""
-    f = np.array([10.0, 100.0, 400.0, 800.0, 1500.0])
-    h = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=32,
-                            ends="semi_infinite_analytical")
-    ref = an.discrete_receptance(P, f, "sleeper")
-    assert np.abs(np.abs(h) / np.abs(ref) - 1).max() < 2e-3
+@pytest.mark.parametrize("ends", ["semi_infinite", "semi_infinite_analytical"])
+def test_model3_under_equal_loads_is_model2(ends):
+    """Reference: Model 2 with the same ends (its own 1x1 support from
+    analytical.support_dynamic_stiffness).  Under equal wheel loads Model 3's rigid
+    sleeper does not roll, and each rail sees pad + M_s/2 + k_b as in Model 2, so the two
+    agree to round-off on the grid (the 3D ends' 4x4 stiffness, rails coupled by the
+    sleepers beyond the cut, reduces to Model 2's); with 'semi_infinite_analytical' and 32
+    elements per span both are within 0.2 % of analytical_discrete outside 890-1030 Hz."""
+    f = log_frequencies()[::4]
+    h3 = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=16, ends=ends)
+    h2 = registry.receptance("fe2d", P, f, n_sleepers=3, elements_per_span=16, ends=ends)
+    assert np.abs(h3 / h2 - 1).max() < 1e-10
+    if ends == "semi_infinite_analytical":
+        f = np.array([10.0, 100.0, 400.0, 800.0, 1500.0, 2000.0])
+        h = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=32, ends=ends)
+        assert np.abs(np.abs(h) / np.abs(an.discrete_receptance(P, f, "sleeper")) - 1).max() < 2e-3
 
 
 # ------------------------------------------------------------------ options and refusals

@@ -5,7 +5,10 @@ on 400 log-spaced frequencies from 10 Hz to 2 kHz, load above the middle sleeper
 Configurations (:data:`CONFIGS`): free rail ends with n = 8 elements per span as in
 the paper; the absorbing end zones of ``fe2d`` (``ends="absorbing"``, its registry
 defaults) where they fit, with n = 8 and with n = 16 -- the finer mesh separates the
-rail discretisation error from the end reflections.
+rail discretisation error from the end reflections; and the semi-infinite track attached
+at both ends (``ends="semi_infinite"``, the model's own FE track, n = 8 and 16, and
+``"semi_infinite_analytical"``, the exact rail beyond the ends, n = 16: no reflections,
+so the error left is the mesh's, whatever the length; ``docs/track_ends.md``).
 
 "Highest frequency with error < 5 %" is made precise two ways (see
 :func:`highest_frequency_within`):
@@ -40,7 +43,8 @@ PAPER_MAX_FREQUENCY_HZ = {10.4: 500.0, 20.8: 700.0, 28.6: 800.0, 35.1: 850.0, 42
 #: Error limit [%].
 LIMIT_PCT = 5.0
 #: (ends, elements per span) of the study; the first is the paper's.
-CONFIGS = (("free", 8), ("absorbing", 8), ("absorbing", 16))
+CONFIGS = (("free", 8), ("absorbing", 8), ("absorbing", 16), ("semi_infinite", 8), ("semi_infinite", 16),
+           ("semi_infinite_analytical", 16))
 
 
 def highest_frequency_within(frequencies_hz, error_pct, limit_pct: float = LIMIT_PCT,
