@@ -194,7 +194,7 @@ def test_semi_infinite_ends_are_frequency_domain_only():
 
 
 def test_ends_option_validated_and_model5_refuses():
-    with pytest.raises(ParameterError, match="ends must be one of"):
+    with pytest.raises(ParameterError, match="or 'semi_infinite' or 'semi_infinite_analytical'"):
         RailMesh.from_options(P, ends="reflecting")
     with pytest.raises(ParameterError, match="not available for Model 5"):
         ballast.build(P, n_sleepers=3, ends="semi_infinite")
@@ -245,3 +245,14 @@ def test_model2_seat_matches_fe2d_support():
     zp = t.railpad.dynamic_stiffness(w)
     zs = t.ballast.dynamic_stiffness(w) - w**2 * t.sleeper_mass
     assert np.isclose(an.support_dynamic_stiffness(P, w), zp * zs / (zp + zs), rtol=1e-14)
+
+
+def test_export_refuses_semi_infinite_ends(tmp_path, capsys):
+    """The FMU export (a time-domain model) refuses frequency-domain-only ends: status 2,
+    one line naming them, nothing written."""
+    from trackcore.cli import main
+    assert main(["export", "fe2d", "--option", "ends=semi_infinite", "--option", "n_sleepers=3",
+                 "--out", str(tmp_path / "t.fmu")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "frequency-domain only" in err[0], err
+    assert not any(tmp_path.iterdir())

@@ -84,8 +84,9 @@ class TrackEnds:
     """End dynamic stiffnesses of a model's two rail ends, evaluated together per
     frequency: ``kind`` "fe" (rail of ``elements_per_span`` elements) or "analytical",
     ``n_rails`` rails, supports of ``seat_stiffness(omega)`` [N/m] (n_rails x n_rails;
-    default Model 2's).  ``pair(omega)`` -> (Z_left, Z_right), ``block(omega)`` ->
-    block-diag(Z_left, Z_right) [N/m, N, N m], omega in rad/s."""
+    default Model 2's).  ``pairs(omegas)`` -> stacked (Z_left, Z_right), ``pair(omega)``
+    one of them, ``blocks``/``block`` -> block-diag(Z_left, Z_right) [N/m, N, N m], omega
+    in rad/s."""
 
     def __init__(self, params: TrackParameters, kind: str = "fe", *, elements_per_span: int = 8,
                  seat_stiffness: SeatStiffness | None = None, n_rails: int = 1):
@@ -98,21 +99,24 @@ class TrackEnds:
             n = int(elements_per_span)
             if isinstance(elements_per_span, bool) or n != elements_per_span or n < 1:
                 raise ParameterError(f"elements_per_span must be an integer >= 1, got {elements_per_span!r}")
-            x = np.linspace(0.0, params.sleeper_spacing, n + 1)
-            k, kh, m = rail_matrices(params, x)
-            k, m = (k + 1j * kh).toarray(), m.toarray()
-            b = np.array([0, 1, 2 * n, 2 * n + 1])
-            r = np.arange(2, 2 * n)
-            # blocks of K and M: faces b, interior r (condensed per frequency)
-            self._rail = tuple((a[np.ix_(b, b)], a[np.ix_(b, r)], a[np.ix_(r, b)], a[np.ix_(r, r)]) for a in (k, m))
-            ke, khe, me = rail_matrices(params, x[:2])
-            self._element = ((ke + 1j * khe).toarray(), me.toarray())
+            ke, khe, me = rail_matrices(params, np.array([0.0, params.sleeper_spacing / n]))
+            self._element = ((ke + 1j * khe).toarray(), me.toarray())     # all elements of a span are equal
         self.elements_per_span = int(elements_per_span)
 
     # ---------------------------------------------------------------- FE semi-infinite track
     def span_face_stiffness(self, omega) -> np.ndarray:
         """One FE rail span condensed onto its end nodes, (w_0, theta_0, w_L, theta_L)
-        4x4 [N/m, N, N m] (stacked (n, 4, 4) for n frequencies), omega in rad/s."""
+        4x4 [N/m, N, N m] (stacked (n, 4, 4) for n frequencies), omega in rad/s; singular
+        at the resonances of the span clamped at both ends (the end stiffness does not use
+        it)."""
+        if self.kind != "fe":
+            raise ParameterError("span_face_stiffness needs kind='fe'")
+        if "_rail" not in self.__dict__:
+            n = self.elements_per_span
+            k, kh, m = rail_matrices(self.params, np.linspace(0.0, self.params.sleeper_spacing, n + 1))
+            k, m = (k + 1j * kh).toarray(), m.toarray()
+            b, r = np.array([0, 1, 2 * n, 2 * n + 1]), np.arange(2, 2 * n)
+            self._rail = tuple((a[np.ix_(b, b)], a[np.ix_(b, r)], a[np.ix_(r, b)], a[np.ix_(r, r)]) for a in (k, m))
         w2 = np.asarray(omega, dtype=float)[..., None, None] ** 2
         (kbb, kbr, krb, krr), (mbb, mbr, mrb, mrr) = self._rail
         if krr.size == 0:
@@ -234,7 +238,7 @@ def analytical_end_stiffness(params: TrackParameters, omega: float, *, seat_stif
 def rail_span_face_stiffness(params: TrackParameters, omega: float, elements_per_span: int = 8) -> np.ndarray:
     """One FE rail span (``elements_per_span`` IIE elements, L_s) condensed onto its end
     nodes: 4x4 dynamic stiffness [N/m, N, N m] in (w_0, theta_0, w_L, theta_L) at
-    ``omega`` [rad/s]."""
+    ``omega`` [rad/s] (infinite at the clamped-span resonances)."""
     return TrackEnds(params, "fe", elements_per_span=elements_per_span).span_face_stiffness(float(omega))
 
 
