@@ -1,4 +1,4 @@
-"""IIE Timoshenko beam element and sparse assembly.
+"""IIE and hierarchical Timoshenko beam elements and sparse assembly.
 
 Independent references: closed-form Timoshenko statics (cantilever), the exact frequency
 equation of a simply supported Timoshenko beam, the textbook Euler-Bernoulli matrices
@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from trackcore.elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
-from trackcore.parameters import TrackParameters
+from trackcore.elements import (assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness,
+                                timoshenko_hierarchical_element)
+from trackcore.parameters import ParameterError, TrackParameters
 
 P = TrackParameters()
 EI = P.rail_bending_stiffness            # 6.4155e6 N m^2
@@ -238,3 +239,161 @@ def test_simply_supported_euler_bernoulli_limit_converges_fourth_order():
     ratio = errs[:-1] / errs[1:]
     assert np.all(ratio > 14) and np.all(ratio < 17), ratio
     assert errs[-1].max() < 1e-5
+
+
+# ----------------------------------------------------------------------------- hierarchical element
+
+def hbeam(n_el, length, order, ei=EI, ga=GA, ra=RA, ri=RI):
+    """Assembled (K, M) dense of a uniform beam of n_el hierarchical elements of ``order``:
+    nodal dofs (w_i, theta_i) at 2i, 2i+1, then each element's interior dofs in turn."""
+    le = np.full(n_el, length / n_el)
+    ke, me = timoshenko_hierarchical_element(le, ei, ga, ra, ri, order)
+    ni = ke.shape[1] - 4
+    nn = 2 * (n_el + 1)
+    dm = np.concatenate([beam_dof_map(np.arange(n_el)), nn + np.arange(n_el * ni).reshape(n_el, ni)], axis=1)
+    n = nn + n_el * ni
+    return assemble(ke, dm, n).toarray(), assemble(me, dm, n).toarray()
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize("l", [0.01, 0.08125, 0.65, 5.0])
+def test_hierarchical_nodal_block_is_the_iie(order, l):
+    """Reference: the closed-form IIE matrices (Reddy 1997).  The hierarchical element's
+    nodal block equals them (1e-12 of the largest entry), and its bubbles do not couple
+    to the nodal dofs in K (the IIE fields are static solutions, energy-orthogonal to
+    fields that vanish at the nodes), which keeps nodal statics exact."""
+    k, m = timoshenko_hierarchical_element(l, EI, GA, RA, RI, order)
+    assert k.shape == m.shape == (1, 2 * order + 3, 2 * order + 3)
+    k0, m0 = timoshenko_beam_stiffness(l, EI, GA), timoshenko_beam_mass(l, RA, RI, EI, GA)
+    assert np.abs(k[0, :4, :4] - k0).max() <= 1e-12 * np.abs(k0).max()
+    assert np.abs(m[0, :4, :4] - m0).max() <= 1e-12 * np.abs(m0).max()
+    assert np.abs(k[0, :4, 4:]).max() <= 1e-12 * np.abs(k0).max()
+    assert np.abs(m[0, :4, 4:]).max() > 1e-3 * np.abs(m0).max()     # but they do in M (dynamics)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_hierarchical_symmetry_definiteness_and_mass(order):
+    """K symmetric positive semi-definite with exactly the two rigid modes; M symmetric
+    positive definite; the rigid translation (1, 0, 1, 0, bubbles 0) carries the mass
+    rho A l (relative 1e-13)."""
+    l = 0.08125
+    k, m = (a[0] for a in timoshenko_hierarchical_element(l, EI, GA, RA, RI, order))
+    assert np.abs(k - k.T).max() <= 1e-14 * np.abs(k).max()
+    assert np.abs(m - m.T).max() <= 1e-14 * np.abs(m).max()
+    ev = np.linalg.eigvalsh(k)
+    assert ev.min() > -1e-12 * ev.max() and np.sum(ev > 1e-10 * ev.max()) == k.shape[0] - 2
+    assert np.linalg.eigvalsh(m).min() > 0
+    t = np.zeros(k.shape[0])
+    t[[0, 2]] = 1.0
+    assert t @ m @ t == pytest.approx(RA * l, rel=1e-13)
+    np.testing.assert_allclose(k @ t, 0.0, atol=1e-12 * np.abs(k).max())
+
+
+def _uniform_load_cantilever(n_el, length, order, q, ga=GA):
+    """Nodal-then-interior displacements of a cantilever (clamped at x = 0) under a
+    uniform load q [N/m], and the work u.f [J]; consistent load f = int q N_w dx, formed
+    as M(rho A = 1, rho I = 0) times the rigid translation (whose field is w = 1)."""
+    k, _ = hbeam(n_el, length, order, ga=ga)
+    _, mq = hbeam(n_el, length, order, ga=ga, ra=1.0, ri=0.0)
+    t = np.zeros(k.shape[0])
+    t[0:2 * (n_el + 1):2] = 1.0
+    f = q * (mq @ t)
+    free = np.arange(2, k.shape[0])
+    u = np.zeros(k.shape[0])
+    u[free] = np.linalg.solve(k[np.ix_(free, free)], f[free])
+    return u, u @ f
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_hierarchical_uniform_load_cantilever(order):
+    """Reference: Timoshenko cantilever under a uniform load q,
+    w(x) = q x^2 (6 L^2 - 4 L x + x^2) / (24 EI) + q (L x - x^2/2) / (kappa G A),
+    psi(L) = q L^3 / (6 EI), work q int w dx = q^2 (L^5 / (20 EI) + L^3 / (3 kappa G A)).
+    Nodal values are exact for every order (1e-10); the field (w quartic, psi cubic)
+    lies in the order-3 space, so order 3 also gets the work exact (1e-10), while the
+    lower orders, Ritz approximations from below, fall short of it by a measurable amount."""
+    L, q, n_el = 0.65, 2.0e4, 2
+    u, work = _uniform_load_cantilever(n_el, L, order, q)
+    x = np.linspace(0, L, n_el + 1)
+    w = q * x**2 * (6 * L**2 - 4 * L * x + x**2) / (24 * EI) + q * (L * x - x**2 / 2) / GA
+    np.testing.assert_allclose(u[0:2 * (n_el + 1):2], w, rtol=1e-10, atol=1e-14 * w[-1])
+    assert u[2 * n_el + 1] == pytest.approx(q * L**3 / (6 * EI), rel=1e-10)
+    exact = q**2 * (L**5 / (20 * EI) + L**3 / (3 * GA))
+    if order >= 3:
+        assert work == pytest.approx(exact, rel=1e-10)
+    else:
+        assert 1e-6 < (exact - work) / exact < 1e-2
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_hierarchical_thin_beam_limit_does_not_lock(order):
+    """Reference: the uniform-load cantilever closed form above, which tends to
+    Euler-Bernoulli's (tip w = q L^4 / (8 EI), work q^2 L^5 / (20 EI)) as kappa G A grows.
+    A 6.5 m rail cantilever in 4 elements with the shear stiffness raised 1e4 and 1e8
+    times (Phi = 12 EI / (kappa G A l^2) ~ 1e-8 and 1e-12 per element): the tip deflection
+    is Euler-Bernoulli's to 1e-6; order 3 gets the work exact to 1e-9 at both; the
+    shortfall of the work of orders 1-2 (measured 1.085e-4) does not grow with the
+    slenderness (within 1 %), where a locking element's would tend to 1."""
+    L, q = 6.5, 1.0e3
+    short = []
+    for scale in (1e4, 1e8):
+        u, work = _uniform_load_cantilever(4, L, order, q, ga=GA * scale)
+        assert u[8] == pytest.approx(q * L**4 / (8 * EI), rel=1e-6)
+        exact = q**2 * (L**5 / (20 * EI) + L**3 / (3 * GA * scale))
+        short.append((exact - work) / exact)
+    if order >= 3:
+        assert max(abs(v) for v in short) < 1e-9
+    else:
+        assert 1e-5 < short[0] < 1e-3 and short[1] == pytest.approx(short[0], rel=1e-2)
+
+
+def _ss_hierarchical_frequencies(n_el, length, order, n_modes):
+    k, m = hbeam(n_el, length, order)
+    keep = [i for i in range(k.shape[0]) if i not in (0, 2 * n_el)]   # w = 0 at both ends
+    ev = sla.eigh(k[np.ix_(keep, keep)], m[np.ix_(keep, keep)], eigvals_only=True)
+    return np.sqrt(ev[:n_modes]) / (2 * np.pi), k.shape[0]
+
+
+@pytest.mark.parametrize("order,lo,hi", [(2, 14.0, 17.0), (3, 55.0, 68.0)])
+def test_hierarchical_simply_supported_frequencies_converge_h2p(order, lo, hi):
+    """Reference: exact frequency equation of the simply supported Timoshenko beam (with
+    rotary inertia), first 3 modes of a 0.65 m span.  The order-p element converges like
+    h^(2p), from above (Rayleigh-Ritz): ratio 2^4 = 16 per halving for p = 2 (4, 8, 16
+    elements; measured 15.3-15.8) and 2^6 = 64 for p = 3 (4 to 8 elements; measured
+    61-63); the IIE's is 4 (h^2, above)."""
+    L = P.sleeper_spacing
+    exact = np.array([_ss_timoshenko_exact(n, L) for n in (1, 2, 3)])
+    meshes = (2, 4, 8) if order == 3 else (4, 8, 16)
+    errs = []
+    for n_el in meshes:
+        fe, _ = _ss_hierarchical_frequencies(n_el, L, order, 3)
+        assert np.all(fe > exact)
+        errs.append((fe - exact) / exact)
+    errs = np.array(errs)
+    ratio = errs[:-1] / errs[1:]
+    if order == 3:
+        ratio = ratio[1:]                       # 2 -> 4 elements is pre-asymptotic for modes 2-3
+    assert np.all(ratio > lo) and np.all(ratio < hi), ratio
+
+
+def test_hierarchical_beats_iie_per_dof():
+    """Reference: the exact simply supported Timoshenko frequencies (as above).  Order 2
+    on 4 elements (22 dofs) is more accurate in all of the first 3 modes than the IIE on
+    16 elements (34 dofs): measured 1.7e-4, 1.4e-3, 4.0e-3 against 5.7e-4, 4.3e-3, 1.2e-2."""
+    L = P.sleeper_spacing
+    exact = np.array([_ss_timoshenko_exact(n, L) for n in (1, 2, 3)])
+    fe_h, n_h = _ss_hierarchical_frequencies(4, L, 2, 3)
+    fe_i = _ss_fe_frequencies(16, L, 3)
+    assert n_h == 22
+    assert np.all((fe_h - exact) / exact < 0.5 * (fe_i - exact) / exact)
+
+
+@pytest.mark.parametrize("bad", [dict(order=0), dict(order=9), dict(order=2.5), dict(order=True),
+                                 dict(shear_stiffness=np.inf), dict(shear_stiffness=-1.0),
+                                 dict(bending_stiffness=EI * (1 + 0.1j))])
+def test_hierarchical_rejects_bad_arguments(bad):
+    """ParameterError naming the argument for an order outside 1 .. 8 and a stiffness
+    that is not positive, finite and real."""
+    kw = dict(bending_stiffness=EI, shear_stiffness=GA, order=2) | bad
+    with pytest.raises(ParameterError, match=next(iter(bad))):
+        timoshenko_hierarchical_element(0.1, kw["bending_stiffness"], kw["shear_stiffness"], RA, RI, kw["order"])

@@ -123,7 +123,8 @@ def test_fe2d_provenance_names_the_reduction(native_fmus):
     assert info["options"] == {"n_sleepers": 67, "elements_per_span": 8, "load_position": "sleeper",
                                "ends": "free", "absorbing_length": info["options"]["absorbing_length"],
                                "absorbing_damping": info["options"]["absorbing_damping"],
-                               "absorbing_exponent": info["options"]["absorbing_exponent"]}
+                               "absorbing_exponent": info["options"]["absorbing_exponent"],
+                               "rail_element": "p2"}
     md = read_model_description(str(native_fmus["fe2d", 2].path))
     assert "estimated error" in md.description and "2000 Hz" in md.description
 

@@ -153,13 +153,14 @@ def dof_count(params: TrackParameters, *, sleeper_element_length: float = 0.1, f
     LU fills about 2.2 x the ballast dofs of one cross-section per dof (measured: 398
     at the default mesh)."""
     n_sleepers = int(rail_options.get("n_sleepers", 67))
-    n_nodes = RailMesh.node_count(n_sleepers, rail_options.get("elements_per_span", 8))
+    n_rail = RailMesh.dof_count(n_sleepers, rail_options.get("elements_per_span", 8),
+                                rail_options.get("rail_element", RAIL_OPTIONS["rail_element"].default))
     n_ys = sleeper_half_node_positions(params, sleeper_element_length).size
     n_y = n_ys + max(0, int(np.ceil((params.ballast_top_half_width - 0.5 * params.sleeper_length)
                                     / max(sleeper_element_length, 1e-3))))
     n_x = n_sleepers * (int(footprint_elements) + int(gap_elements)) + 1
     per_slice = 3 * n_y * int(ballast_layers)
-    return 2 * n_nodes + n_sleepers * (2 * n_ys - 1) + n_x * per_slice, 2.2 * per_slice
+    return n_rail + n_sleepers * (2 * n_ys - 1) + n_x * per_slice, 2.2 * per_slice
 
 
 def _check_interface(interface):
@@ -212,9 +213,8 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
     eta_b = p.ballast.loss_factor
 
     # ---------------------------------------------------------------- rail
-    x_rail = rail.node_x
     k_rail, kh_rail, m_rail = rail.matrices(p)
-    n_rail = 2 * rail.n_nodes
+    n_rail = rail.n_dofs
 
     # ---------------------------------------------------------------- sleepers (half beams)
     y_s = sleeper_half_node_positions(p, sleeper_element_length)
@@ -305,7 +305,7 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
     b[2 * load_node] = 1.0
 
     # ---------------------------------------------------------------- band order along x
-    x_dof = np.concatenate([np.repeat(x_rail, 2), np.repeat(p.sleeper_spacing * np.arange(n_sleepers), nl),
+    x_dof = np.concatenate([rail.dof_x, np.repeat(p.sleeper_spacing * np.arange(n_sleepers), nl),
                             x_nodes[free_dofs // 3]])
     category = np.concatenate([np.zeros(n_rail), np.ones(n_sleeper_dofs), np.full(n_b, 2.0)])
     order = np.lexsort((np.arange(n), category, np.round(x_dof, 9)))

@@ -7,7 +7,8 @@ at mid-span).  Each sleeper is a point mass M_s/2 joined to its rail node by the
 (k_p, c_p) and to rigid ground by the ballast (k_b, c_b).
 
 dofs: rail node i -> (w_i, theta_i) at 2i, 2i+1 (w positive down [m], theta [rad]);
-sleeper j -> 2 n_nodes + j (positive down [m]).
+then the rail's interior element dofs (rail_element; RailMesh.n_dofs rail dofs in all);
+sleeper j -> n_rail + j (positive down [m]).
 """
 from __future__ import annotations
 
@@ -29,7 +30,9 @@ def dof_count(params: TrackParameters, **options) -> tuple[int, float]:
     (size estimates; options unvalidated).  Fill: nonzeros of the sparse LU per dof
     (measured 7; 30 kept as a margin)."""
     n_sleepers = int(options.get("n_sleepers", 67))
-    return 2 * RailMesh.node_count(n_sleepers, options.get("elements_per_span", 8)) + n_sleepers, 30.0
+    n_rail = RailMesh.dof_count(n_sleepers, options.get("elements_per_span", 8),
+                                options.get("rail_element", RAIL_OPTIONS["rail_element"].default))
+    return n_rail + n_sleepers, 30.0
 
 
 def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS, **options) -> SecondOrderSystem:
@@ -40,12 +43,12 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
     p = params
     mesh = RailMesh.from_options(p, **options)
     t = table2_inputs(p, "fe2d")
-    n_sleepers, n_nodes = mesh.n_sleepers, mesh.n_nodes
-    n = 2 * n_nodes + n_sleepers
+    n_sleepers, n_rail = mesh.n_sleepers, mesh.n_dofs
+    n = n_rail + n_sleepers
     k_rail, kh_rail, m_rail = mesh.matrices(p)
 
     seat = 2 * mesh.seat_nodes                      # w dof of the rail node above sleeper j
-    slp = 2 * n_nodes + np.arange(n_sleepers)       # sleeper dofs
+    slp = n_rail + np.arange(n_sleepers)            # sleeper dofs
 
     def springs(k_pad, k_bal):
         r = np.concatenate([seat, seat, slp, slp, slp])
@@ -65,7 +68,7 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
     c_rail = mesh.end_damping(p, absorbing_end_factors)
     if c_rail is not None:
         damping = damping + sp.diags(np.concatenate([c_rail, np.zeros(n_sleepers)]))
-    mass = grow(m_rail) + sp.diags(np.concatenate([np.zeros(2 * n_nodes), np.full(n_sleepers, t.sleeper_mass)]))
+    mass = grow(m_rail) + sp.diags(np.concatenate([np.zeros(n_rail), np.full(n_sleepers, t.sleeper_mass)]))
 
     b = np.zeros((n, 1))
     b[2 * mesh.load_node, 0] = 1.0

@@ -236,10 +236,10 @@ def seat_dynamic_stiffness(sleeper: SleeperMatrices, frequencies_hz, load: str =
 def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, extra_info=None, **rail_options):
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
-    n_sleepers, n_nodes = mesh.n_sleepers, mesh.n_nodes
+    n_sleepers, n_one = mesh.n_sleepers, mesh.n_dofs     # dofs of one rail
     k_rail, kh_rail, m_rail = mesh.matrices(p)
     nl = sleeper.n_local
-    n_rail = 4 * n_nodes
+    n_rail = 2 * n_one
     n = n_rail + n_sleepers * nl
     eye = sp.identity(n_sleepers, format="csr")
 
@@ -252,7 +252,7 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     for side in (0, 1):
         r = side * n_sleepers + np.arange(n_sleepers)
         rows.append(r)
-        cols.append(side * 2 * n_nodes + seat_node_w)
+        cols.append(side * n_one + seat_node_w)
         vals.append(np.ones(n_sleepers))
         t = sleeper.seats[side]
         nz = np.flatnonzero(t)
@@ -275,7 +275,7 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     load_node = mesh.load_node
     b = np.zeros((n, 2))
     b[2 * load_node, 0] = 1.0
-    b[2 * n_nodes + 2 * load_node, 1] = 1.0
+    b[n_one + 2 * load_node, 1] = 1.0
     info = dict(model=model, **mesh.info(), n_rail_dofs=n_rail,
                 sleeper_dofs_each=nl, sleeper_dof_names=sleeper.dof_names, sleeper_node_y=sleeper.node_y,
                 n_ballast_springs_per_sleeper=sleeper.n_ballast_springs, ballast_each=sleeper.ballast_each,
@@ -299,12 +299,13 @@ def dof_count(params: TrackParameters, *, flexible: bool, sleeper_element_length
     """(dofs, LU fill per dof) of Model 3 (``flexible`` False) or 4 with these options,
     counted without building (size estimates before a build; options unvalidated).
     The fill, nonzeros of the sparse LU per dof, measured: 11-28."""
-    n_nodes = RailMesh.node_count(rail_options.get("n_sleepers", 67), rail_options.get("elements_per_span", 8))
     n_sleepers = int(rail_options.get("n_sleepers", 67))
+    n_one = RailMesh.dof_count(n_sleepers, rail_options.get("elements_per_span", 8),
+                               rail_options.get("rail_element", RAIL_OPTIONS["rail_element"].default))
     if flexible:
         n_s = sleeper_node_positions(params, sleeper_element_length).size
-        return 4 * n_nodes + 2 * n_s * n_sleepers, 30.0
-    return 4 * n_nodes + 2 * n_sleepers, 30.0
+        return 2 * n_one + 2 * n_s * n_sleepers, 30.0
+    return 2 * n_one + 2 * n_sleepers, 30.0
 
 
 def build_flexible_sleeper(params: TrackParameters, *, sleeper_element_length: float = 0.2,

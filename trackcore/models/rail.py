@@ -5,6 +5,12 @@ the absorbing ends.
     mesh = RailMesh.from_options(params, **options)      # validated; options: RAIL_OPTIONS
     k, kh, m = mesh.matrices(params)                      # rail dofs (w_i, theta_i) at 2i, 2i+1
     mesh.seat_nodes, mesh.load_node, mesh.end_damping(params)
+    mesh.n_dofs                                           # nodal dofs, then interior dofs
+
+The rail element (``rail_element``) is the two-node IIE Timoshenko element or a
+hierarchical one of order p (:mod:`trackcore.elements`), whose interior (bubble) dofs
+follow the nodal ones in the rail block (element e's at 2 n_nodes + e n_int ..), so the
+nodal dofs stay at 2i, 2i+1.
 
 The rail runs from the first sleeper to the last (length (n_sleepers - 1) L_s: the default
 67 sleepers give the paper's 42.9 m) in ``elements_per_span`` IIE Timoshenko elements per
@@ -21,12 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analytical import pinned_pinned_frequency
-from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
+from ..elements import (assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness,
+                        timoshenko_hierarchical_element)
 from ..parameters import ModelOption, ParameterError, TrackParameters
 
 __all__ = ["RailMesh", "RAIL_OPTIONS", "END_DASHPOT_FACTORS", "ABSORBING_LENGTH", "ABSORBING_DAMPING",
            "ABSORBING_EXPONENT", "absorbing_dashpots", "rail_wave_resistance", "end_dashpots",
-           "absorbing_rail_damping", "rail_matrices"]
+           "absorbing_rail_damping", "rail_matrices", "RAIL_ELEMENTS", "DEFAULT_RAIL_ELEMENT"]
 
 #: End dashpots (c_w, c_theta) = these factors x the free rail's wave resistance
 #: (R_w, R_theta) at the pinned-pinned frequency (``docs/absorbing_ends.md``).
@@ -38,6 +45,18 @@ ABSORBING_LENGTH = 2.0
 ABSORBING_DAMPING = 4.0e4
 ABSORBING_EXPONENT = 6.0
 
+#: Rail elements: name -> hierarchical order p (0: the two-node IIE, no interior dofs).
+RAIL_ELEMENTS = {"iie": 0, "p1": 1, "p2": 2, "p3": 3}
+#: The rail element of the FE models unless chosen (``docs/models.md``: the most accurate per dof).
+DEFAULT_RAIL_ELEMENT = "p2"
+
+
+def interior_dofs_per_element(rail_element: str) -> int:
+    """Interior (bubble) dofs of one rail element: 2 p - 1 for order p, 0 for the IIE."""
+    p = RAIL_ELEMENTS[rail_element]
+    return 2 * p - 1 if p else 0
+
+
 #: Rail mesh options of the FE models (name -> ModelOption), with their ranges.
 RAIL_OPTIONS = {
     "n_sleepers": ModelOption(
@@ -47,6 +66,10 @@ RAIL_OPTIONS = {
     "elements_per_span": ModelOption(
         8, "rail elements per sleeper span (>= 1; even for a mid-span load)", None, 1, 2000,
         "8 converge within 0.2 % below 2 kHz; 2000 (0.3 mm elements) is past any refinement study"),
+    "rail_element": ModelOption(
+        DEFAULT_RAIL_ELEMENT, "rail element: 'iie' (two-node interdependent interpolation, 2 dofs per node) or "
+        "'p1', 'p2', 'p3' (hierarchical: the IIE plus interior bubbles, w of degree p+1 and theta of degree p; "
+        "2 p - 1 interior dofs per element)"),
     "load_position": ModelOption(
         "sleeper", "'sleeper' (above the middle sleeper) or 'midspan' (middle of the bay right of it)"),
     "ends": ModelOption(
@@ -126,16 +149,25 @@ def absorbing_rail_damping(params: TrackParameters, x: np.ndarray, length: float
     return d
 
 
-def rail_matrices(params: TrackParameters, x: np.ndarray):
-    """Rail stiffness, hysteretic stiffness and mass [N/m, kg] (sparse, 2 dofs per
-    node) of an IIE Timoshenko rail with nodes at ``x`` [m]."""
+def rail_matrices(params: TrackParameters, x: np.ndarray, rail_element: str = "iie"):
+    """Rail stiffness, hysteretic stiffness and mass [N/m, kg] (sparse) of a Timoshenko
+    rail with nodes at ``x`` [m]: dofs (w_i, theta_i) at 2i, 2i+1, then the interior dofs
+    of each ``rail_element`` (:data:`RAIL_ELEMENTS`) element in turn."""
     p = params
     le = np.diff(x)
     ei, gs = p.rail_bending_stiffness, p.rail_shear_stiffness
-    ke = timoshenko_beam_stiffness(le, ei, gs)
-    me = timoshenko_beam_mass(le, p.rail_mass_per_length, p.rail_density * p.rail_second_moment, ei, gs)
+    rho_i = p.rail_density * p.rail_second_moment
     dm = beam_dof_map(np.arange(le.size))
     n = 2 * x.size
+    order = RAIL_ELEMENTS[rail_element]
+    if order == 0:
+        ke = timoshenko_beam_stiffness(le, ei, gs)
+        me = timoshenko_beam_mass(le, p.rail_mass_per_length, rho_i, ei, gs)
+    else:
+        ke, me = timoshenko_hierarchical_element(le, ei, gs, p.rail_mass_per_length, rho_i, order)
+        n_int = interior_dofs_per_element(rail_element)
+        dm = np.concatenate([dm, n + np.arange(le.size * n_int).reshape(le.size, n_int)], axis=1)
+        n += le.size * n_int
     k = assemble(ke, dm, n)
     return k, p.rail_loss_factor * k, assemble(me, dm, n)
 
@@ -166,11 +198,12 @@ class RailMesh:
     absorbing_length: float
     absorbing_damping: float
     absorbing_exponent: float
+    rail_element: str = DEFAULT_RAIL_ELEMENT
 
     @classmethod
     def from_options(cls, params: TrackParameters, *, n_sleepers=67, elements_per_span=8, load_position="sleeper",
                      ends="free", absorbing_length=ABSORBING_LENGTH, absorbing_damping=ABSORBING_DAMPING,
-                     absorbing_exponent=ABSORBING_EXPONENT) -> "RailMesh":
+                     absorbing_exponent=ABSORBING_EXPONENT, rail_element=DEFAULT_RAIL_ELEMENT) -> "RailMesh":
         """The mesh for ``params`` (L_s) and the rail options; ParameterError naming a
         bad option and its value (outside its range in :data:`RAIL_OPTIONS`, too)."""
         for name, value in (("n_sleepers", n_sleepers), ("elements_per_span", elements_per_span),
@@ -188,11 +221,15 @@ class RailMesh:
                 f"elements_per_span must be even for a mid-span load (a node at mid-span), got {elements_per_span!r}")
         if ends not in ("free", "absorbing"):
             raise ParameterError(f"ends must be 'free' or 'absorbing', got {ends!r}")
+        if not isinstance(rail_element, str) or rail_element not in RAIL_ELEMENTS:
+            raise ParameterError(f"rail_element must be one of {', '.join(map(repr, RAIL_ELEMENTS))}, "
+                                 f"got {rail_element!r}")
         mesh = cls(sleeper_spacing=params.sleeper_spacing, n_sleepers=int(n_sleepers),
                    elements_per_span=int(elements_per_span), load_position=load_position, ends=ends,
                    absorbing_length=_check_number("absorbing_length", absorbing_length, True),
                    absorbing_damping=_check_number("absorbing_damping", absorbing_damping, False),
-                   absorbing_exponent=_check_number("absorbing_exponent", absorbing_exponent, True))
+                   absorbing_exponent=_check_number("absorbing_exponent", absorbing_exponent, True),
+                   rail_element=rail_element)
         if ends == "absorbing" and 2 * mesh.absorbing_length >= mesh.length - mesh.sleeper_spacing:
             raise ParameterError(
                 f"absorbing_length={absorbing_length!r} m leaves no undamped track in a model of "
@@ -216,6 +253,18 @@ class RailMesh:
         return np.linspace(0.0, self.length, self.n_nodes)
 
     @property
+    def n_dofs(self) -> int:
+        """Rail dofs: 2 per node, then the interior dofs of the elements."""
+        return self.dof_count(self.n_sleepers, self.elements_per_span, self.rail_element)
+
+    @property
+    def dof_x(self) -> np.ndarray:
+        """Position x [m] of each rail dof: its node's, or an interior dof's element midpoint."""
+        x = self.node_x
+        n_int = interior_dofs_per_element(self.rail_element)
+        return np.concatenate([np.repeat(x, 2), np.repeat(0.5 * (x[:-1] + x[1:]), n_int)])
+
+    @property
     def seat_nodes(self) -> np.ndarray:
         """Rail node above each sleeper j (the rail seat), j = 0 .. n_sleepers - 1."""
         return self.elements_per_span * np.arange(self.n_sleepers)
@@ -227,26 +276,37 @@ class RailMesh:
         return mid * self.elements_per_span + (self.elements_per_span // 2 if self.load_position == "midspan" else 0)
 
     def matrices(self, params: TrackParameters):
-        """(K, K_h, M) of the rail [N/m, kg], sparse, dofs (w_i, theta_i) at 2i, 2i+1
-        (:func:`rail_matrices`)."""
-        return rail_matrices(params, self.node_x)
+        """(K, K_h, M) of the rail [N/m, kg], sparse (n_dofs x n_dofs), dofs (w_i, theta_i)
+        at 2i, 2i+1, then the interior dofs (:func:`rail_matrices`)."""
+        return rail_matrices(params, self.node_x, self.rail_element)
 
     def end_damping(self, params: TrackParameters, end_factors=END_DASHPOT_FACTORS) -> np.ndarray | None:
         """Diagonal of the absorbing-end rail damping in the rail dof order
-        (:func:`absorbing_rail_damping`), or None for free ends."""
+        (:func:`absorbing_rail_damping`; zero on interior dofs), length n_dofs, or None
+        for free ends."""
         if self.ends != "absorbing":
             return None
-        return absorbing_rail_damping(params, self.node_x, self.length, self.absorbing_length,
-                                      self.absorbing_damping, self.absorbing_exponent, end_factors)
+        d = absorbing_rail_damping(params, self.node_x, self.length, self.absorbing_length,
+                                   self.absorbing_damping, self.absorbing_exponent, end_factors)
+        return np.concatenate([d, np.zeros(self.n_dofs - d.size)])
 
     @staticmethod
     def node_count(n_sleepers, elements_per_span) -> int:
         """Rail nodes of a mesh with these options (unvalidated: for size estimates)."""
         return (int(n_sleepers) - 1) * int(elements_per_span) + 1
 
+    @staticmethod
+    def dof_count(n_sleepers, elements_per_span, rail_element=DEFAULT_RAIL_ELEMENT) -> int:
+        """Rail dofs of a mesh with these options (unvalidated: for size estimates; an
+        unknown element counts as the default)."""
+        n_el = (int(n_sleepers) - 1) * int(elements_per_span)
+        el = rail_element if rail_element in RAIL_ELEMENTS else DEFAULT_RAIL_ELEMENT
+        return 2 * (n_el + 1) + n_el * interior_dofs_per_element(el)
+
     def info(self) -> dict:
         """Mesh facts for the system's ``info``: length, node_x, load_node, load_x,
-        n_sleepers, elements_per_span, ends."""
+        n_sleepers, elements_per_span, ends, rail_element, rail_dofs (of one rail)."""
         x = self.node_x
         return dict(length=self.length, node_x=x, load_node=self.load_node, load_x=x[self.load_node],
-                    n_sleepers=self.n_sleepers, elements_per_span=self.elements_per_span, ends=self.ends)
+                    n_sleepers=self.n_sleepers, elements_per_span=self.elements_per_span, ends=self.ends,
+                    rail_element=self.rail_element, rail_dofs=self.n_dofs)
