@@ -135,7 +135,7 @@ def test_problems_too_large_are_refused_with_the_estimate(monkeypatch):
     with pytest.raises(ResourceError, match=r"n_sleepers=1001, footprint_elements=32: about [\d,]+ dofs and ~[\d.]+ GB"):
         registry.receptance("fe3d_ballast", None, F, n_sleepers=1001, footprint_elements=32)
     monkeypatch.setenv("TRACKCORE_MEMORY_LIMIT", "1e6")
-    with pytest.raises(ResourceError, match=r"model fe2d with defaults: about 1,125 dofs and ~[\d.]+ MB for a frequency"):
+    with pytest.raises(ResourceError, match=r"model fe2d with defaults: about 2,709 dofs and ~[\d.]+ MB for a frequency"):
         registry.build_system("fe2d")
     with pytest.raises(ResourceError, match="for its reduction"):
         registry.state_space("fe2d")

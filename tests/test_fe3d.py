@@ -50,15 +50,19 @@ def rel(a, b):
 
 
 # ----------------------------------------------------------------------------- structure
-def test_dofs_inputs_outputs_and_matrix_symmetry():
-    """Both rails 529 nodes x (w, theta); Model 3: 67 sleepers x (w_c, roll); Model 4:
-    67 sleepers x 14 nodes x (w, phi).  Loads and outputs at the middle sleeper of
-    each rail; M, C, K symmetric (a linear passive structure)."""
-    s3 = fe3d.build_rigid_sleeper(P0)
-    s4 = fe3d.build_flexible_sleeper(P0)
-    n_rail = 2 * 2 * (66 * 8 + 1)
-    assert s3.n_dofs == n_rail + 67 * 2 == 2250
-    assert s4.n_dofs == n_rail + 67 * 28 == 3992
+@pytest.mark.parametrize("rail_element,n_one_rail", [("iie", 2 * (66 * 8 + 1)), ("p2", 2 * (66 * 8 + 1) + 3 * 66 * 8)])
+def test_dofs_inputs_outputs_and_matrix_symmetry(rail_element, n_one_rail):
+    """Both rails 529 nodes x (w, theta) (p2: + 3 interior dofs per element); Model 3: 67
+    sleepers x (w_c, roll); Model 4: 67 sleepers x 14 nodes x (w, phi).  The size
+    estimates count the same.  Loads and outputs at the middle sleeper of each rail;
+    M, C, K symmetric (a linear passive structure)."""
+    s3 = fe3d.build_rigid_sleeper(P0, rail_element=rail_element)
+    s4 = fe3d.build_flexible_sleeper(P0, rail_element=rail_element)
+    n_rail = 2 * n_one_rail
+    assert s3.n_dofs == n_rail + 67 * 2 == fe3d.dof_count(P0, flexible=False, rail_element=rail_element)[0]
+    assert s4.n_dofs == n_rail + 67 * 28 == fe3d.dof_count(P0, flexible=True, rail_element=rail_element)[0]
+    if rail_element == "iie":
+        assert (s3.n_dofs, s4.n_dofs) == (2250, 3992)
     for s in (s3, s4):
         assert s.input_names == ("wheel_force_left", "wheel_force_right")
         assert s.output_names == ("rail_displacement_left", "rail_displacement_right")

@@ -85,8 +85,8 @@ def test_model1_first_resonance_half_sleeper_reading(table1):
 @pytest.mark.parametrize("load_position", ["sleeper", "midspan"])
 def test_model2_static_stiffness_equals_analytical(table1, load_position):
     """Reference: the analytical discrete model at 1e-3 Hz (real part; its inertia and
-    damping terms are ~(omega/omega_1)^2 ~ 1e-10 there).  The IIE rail is exact in statics
-    and the supports sit on nodes, so the finite model differs only by truncation at
+    damping terms are ~(omega/omega_1)^2 ~ 1e-10 there).  The rail (default element; its
+    IIE nodal part is exact in statics, the bubbles do not couple in K) and the supports sit on nodes, so the finite model differs only by truncation at
     +-21.45 m, where the static deflection has decayed by exp(-beta x) ~ e^-28
     (beta = (k_s / 4 EI)^(1/4) = 1.31 1/m).  Tolerance 1e-7 (Floquet round-off; measured
     1e-9).  Being exact in statics, one element per span gives the same value (1e-9)."""
@@ -104,7 +104,8 @@ def test_model2_static_stiffness_equals_analytical(table1, load_position):
 def test_model2_agrees_with_analytical_outside_pinned_pinned_band(table1, paper_grid, load_position):
     """Issue requirement: Model 2 with n = 8 and 67 sleepers (42.9 m, free ends) within 5 %
     of the analytical discrete receptance (magnitude, the paper's measure) at all 400 points
-    of 10 Hz - 2 kHz outside 890-1030 Hz.  Measured max: 3.4 % (sleeper), 4.0 % (mid-span)."""
+    of 10 Hz - 2 kHz outside 890-1030 Hz.  Measured max (default element p2): 3.4 % (sleeper),
+    3.8 % (mid-span); with the IIE 3.4 %, 4.0 %: what is left is the free ends' reflection."""
     s = fe2d.build(table1, n_sleepers=67, elements_per_span=8, load_position=load_position)
     assert s.info["length"] == pytest.approx(42.9)
     e = magnitude_error(s.receptance(paper_grid)[:, 0, 0], an.discrete_receptance(table1, paper_grid, load_position))
@@ -119,43 +120,89 @@ def test_model2_mesh_convergence(load_position):
     """Reference: the analytical discrete model.  To see the mesh error alone the rail gets
     a loss factor of 0.1 (in both models), which removes the end reflections of the 42.9 m
     model; the maximum complex error over 10 Hz - 3 kHz then falls with elements_per_span
-    like h^2 (measured 1.6 -> 0.23 -> 0.060 -> 0.016 for n = 2, 4, 8, 16; the IIE shear strain
-    is constant per element), each halving of h dividing it by more than 3."""
+    like h^2 for the IIE rail element (measured 1.6 -> 0.23 -> 0.060 -> 0.016 for n = 2, 4, 8,
+    16; the IIE shear strain is constant per element), each halving of h dividing it by more
+    than 3."""
     p = TrackParameters(rail_loss_factor=0.1)
     f = np.geomspace(10, 3000, 100)
     a = an.discrete_receptance(p, f, load_position)
-    errs = [rel(fe2d.build(p, elements_per_span=n, load_position=load_position).receptance(f)[:, 0, 0], a).max()
-            for n in (2, 4, 8, 16)]
+    errs = [rel(fe2d.build(p, elements_per_span=n, load_position=load_position, rail_element="iie")
+                .receptance(f)[:, 0, 0], a).max() for n in (2, 4, 8, 16)]
     assert all(e1 > 3 * e2 for e1, e2 in zip(errs, errs[1:])), errs
     assert errs[-1] < 0.02
 
 
+@pytest.mark.parametrize("load_position", ["sleeper", "midspan"])
+def test_model2_mesh_convergence_hierarchical_rail(load_position):
+    """Reference and set-up as above (rail loss factor 0.1 in both models).  With the
+    default rail element p2 (w cubic, theta quadratic per element) the maximum complex error
+    over 10 Hz - 3 kHz falls like h^4: measured 0.32 -> 5.1e-3 -> 3.1e-4 for n = 2, 4, 8
+    (sleeper; mid-span within 5 %), each halving dividing it by more than 12, and n = 8 is
+    below 1e-3 (the IIE's 0.060)."""
+    p = TrackParameters(rail_loss_factor=0.1)
+    f = np.geomspace(10, 3000, 100)
+    a = an.discrete_receptance(p, f, load_position)
+    errs = [rel(fe2d.build(p, elements_per_span=n, load_position=load_position, rail_element="p2")
+                .receptance(f)[:, 0, 0], a).max() for n in (2, 4, 8)]
+    assert all(e1 > 12 * e2 for e1, e2 in zip(errs, errs[1:])), errs
+    assert errs[-1] < 1e-3
+
+
+def test_model2_default_element_meets_the_1khz_goal(table1):
+    """Reference: the analytical discrete receptance (``analytical_discrete``).  Goal of the
+    higher-order rail element: Model 2 (67 sleepers, free ends, load above a sleeper) with
+    n = 8 and the default element within 0.1 % of it at 1000 Hz (inside the pinned-pinned
+    band; the paper's own figure is 0.4 %); measured 0.038 % (p2), where the IIE errs by
+    6.4 % (asserted > 5 %, so the test tells the elements apart)."""
+    ref = registry.receptance("analytical_discrete", table1, [1000.0], load_position="sleeper")
+    assert registry.get_model("fe2d").options["rail_element"].default == "p2"
+    h = registry.receptance("fe2d", table1, [1000.0])
+    assert magnitude_error(h, ref)[0] < 1e-3
+    h_iie = registry.receptance("fe2d", table1, [1000.0], rail_element="iie")
+    assert magnitude_error(h_iie, ref)[0] > 0.05
+
+
+def test_rail_elements_share_the_static_solution(table1):
+    """Reference: the exact statics of the IIE nodal functions, which the hierarchical
+    elements keep (their bubbles do not couple to the nodal dofs in K): the static
+    compliance of Model 2 is the same for every rail element (1e-9), here on 4 elements
+    per span, mid-span load."""
+    c = [fe2d.build(table1, elements_per_span=4, load_position="midspan", rail_element=el).static_compliance()[0, 0]
+         for el in rail.RAIL_ELEMENTS]
+    assert np.allclose(c, c[0], rtol=1e-9, atol=0)
+
+
 def test_model2_mesh_convergence_table1_track(table1):
     """The same with the Table 1 (undamped) rail, below 800 Hz where the 42.9 m model's end
-    reflections are small: the error falls monotonically with n = 1, 2, 4, 8 (measured 38 %,
-    6.9 %, 2.0 %, 1.1 %) - unlike the paper's element, a locking-free element exact in
-    statics is already exact at 10 Hz with n = 1."""
+    reflections are small: with the IIE rail element the error falls monotonically with
+    n = 1, 2, 4, 8 (measured 38 %, 6.9 %, 2.0 %, 1.1 %) - unlike the paper's element, a
+    locking-free element exact in statics is already exact at 10 Hz with n = 1.  (The p2
+    element reaches the 0.6 % floor of the end reflections at n = 4.)"""
     f = np.geomspace(10, 800, 120)
     a = an.discrete_receptance(table1, f)
     errs = []
     for n in (1, 2, 4, 8):
-        e = magnitude_error(fe2d.build(table1, elements_per_span=n).receptance(f)[:, 0, 0], a)
+        e = magnitude_error(fe2d.build(table1, elements_per_span=n, rail_element="iie").receptance(f)[:, 0, 0], a)
         errs.append(e.max())
         assert e[0] < 1e-4
     assert all(e1 > e2 for e1, e2 in zip(errs, errs[1:])), errs
     assert errs[-1] < 0.02
 
 
-def test_model2_structure(table1):
-    """Mesh facts: 67 sleepers x 8 elements -> 529 rail nodes, 2 dofs each, + 67 sleeper
-    dofs = 1125; total mass = rail (rho A * 42.9 m) + 67 half sleepers, exactly."""
-    s = fe2d.build(table1)
-    assert s.n_dofs == 1125
+@pytest.mark.parametrize("rail_element,n_dofs", [("iie", 1125), ("p2", 1125 + 528 * 3)])
+def test_model2_structure(table1, rail_element, n_dofs):
+    """Mesh facts: 67 sleepers x 8 elements -> 529 rail nodes, 2 dofs each, (p2: + 3
+    interior dofs in each of the 528 elements) + 67 sleeper dofs = 1125 (IIE), 2709 (p2);
+    the size estimate counts the same; total mass = rail (rho A * 42.9 m) + 67 half
+    sleepers, exactly."""
+    s = fe2d.build(table1, rail_element=rail_element)
+    assert s.n_dofs == n_dofs == fe2d.dof_count(table1, rail_element=rail_element)[0]
+    assert s.info["rail_element"] == rail_element and s.info["rail_dofs"] == n_dofs - 67
     x = s.info["node_x"]
     assert x.size == 529 and x[-1] == pytest.approx(42.9)
     t = np.zeros(s.n_dofs)
-    t[0:2 * x.size:2] = 1.0        # rigid vertical translation of rail
-    t[2 * x.size:] = 1.0           # and of the sleepers
+    t[0:2 * x.size:2] = 1.0        # rigid vertical translation of rail (bubble amplitudes 0)
+    t[n_dofs - 67:] = 1.0          # and of the sleepers
     assert t @ (s.mass @ t) == pytest.approx(59.8955 * 42.9 + 67 * 162.5, rel=1e-12)
     assert s.info["load_x"] == pytest.approx(21.45)
     assert fe2d.build(table1, load_position="midspan").info["load_x"] == pytest.approx(21.45 + 0.325)
@@ -268,6 +315,8 @@ def test_loss_factor_equals_viscous_at_one_frequency(model, f0):
     (dict(elements_per_span=2.5), "elements_per_span", "2.5"),
     (dict(ends="fixed"), "ends", "fixed"),
     (dict(load_position="middle"), "load_position", "middle"),
+    (dict(rail_element="p9"), "rail_element", "p9"),
+    (dict(rail_element="quadratic"), "rail_element", "quadratic"),
     (dict(ends="absorbing", absorbing_length=-1.0), "absorbing_length", "-1.0"),
     (dict(ends="absorbing", absorbing_length=float("nan")), "absorbing_length", "nan"),
     (dict(ends="absorbing", n_sleepers=11, absorbing_length=4.0), "absorbing_length", "4.0"),
@@ -357,7 +406,8 @@ def test_absorbing_damping_is_local_and_viscous(table1):
 
 
 def _absorbing_errors(params, grid, n_sleepers, load_position, ends):
-    s = fe2d.build(params, n_sleepers=n_sleepers, elements_per_span=16, load_position=load_position, ends=ends)
+    s = fe2d.build(params, n_sleepers=n_sleepers, elements_per_span=16, load_position=load_position, ends=ends,
+                   rail_element="iie")            # the element the absorbing ends were tuned and measured with
     return magnitude_error(s.receptance(grid)[:, 0, 0], an.discrete_receptance(params, grid, load_position))
 
 

@@ -80,30 +80,36 @@ def test_table3_wavelength_row_matches_paper():
 
 def test_table3_n8_within_5_percent_up_to_800_hz(study):
     """Paper, Sec. 3.1.2: with n = 8 the difference from the analytical solution is
-    below 5 % up to 800 Hz (and, in trackcore, at 2 kHz as well)."""
-    main_res, _ = study("table3").data
-    f = main_res.frequencies_hz
-    err = np.abs(main_res.row(8))
-    assert np.all(err[f <= 800] < 5.0)
-    assert err[f == 2000.0][0] < 5.0
+    below 5 % up to 800 Hz (and, in trackcore, at 2 kHz as well), with the default rail
+    element and with the IIE."""
+    data = study("table3").data
+    for main_res in (data[0], data[2]):
+        f = main_res.frequencies_hz
+        err = np.abs(main_res.row(8))
+        assert np.all(err[f <= 800] < 5.0)
+        assert err[f == 2000.0][0] < 5.0
 
 
 def test_table3_static_exactness_at_low_frequency(study):
-    """The IIE element is exact in statics and locking-free, so even n = 1 (one element
-    per 0.65 m span) is within 0.1 % of the exact analytical solution at 50 and 100 Hz,
-    where inertia of the rail over one span is small (wavelength 6.4 m, 4.5 m).  0.1 %
-    is the accuracy the issue demands of the reference itself; the paper's element
-    has 3.6 % and 4.5 % there."""
-    main_res, _ = study("table3").data
-    f = main_res.frequencies_hz
-    assert np.all(np.abs(main_res.row(1)[f <= 100]) < 0.1)
+    """The IIE element (and the default, which contains it) is exact in statics and
+    locking-free, so even n = 1 (one element per 0.65 m span) is within 0.1 % of the exact
+    analytical solution at 50 and 100 Hz, where inertia of the rail over one span is small
+    (wavelength 6.4 m, 4.5 m).  0.1 % is the accuracy the issue demands of the reference
+    itself; the paper's element has 3.6 % and 4.5 % there."""
+    data = study("table3").data
+    assert data[0].rail_element == "p2" and data[2].rail_element == "iie"
+    for main_res in (data[0], data[2]):
+        f = main_res.frequencies_hz
+        assert np.all(np.abs(main_res.row(1)[f <= 100]) < 0.1)
 
 
 def test_table3_mesh_convergence(study):
-    """Error falls with n at 300, 500 and 800 Hz (n = 1, 2, 4, 8, 16), and at 1000 Hz
-    (n = 4, 8, 12, 16) where the steep pinned-pinned feature magnifies a small shift of
-    the FE rail's dispersion."""
-    main_res, _ = study("table3").data
+    """IIE rail element: the error falls with n at 300, 500 and 800 Hz (n = 1, 2, 4, 8, 16),
+    and at 1000 Hz (n = 4, 8, 12, 16) where the steep pinned-pinned feature magnifies a
+    small shift of the FE rail's dispersion.  (The default element reaches the floor of
+    the end reflections by n = 8 below 800 Hz; its test is the next.)"""
+    main_res = study("table3").data[2]
+    assert main_res.rail_element == "iie"
     f = list(main_res.frequencies_hz)
     for freq, ns in ((300.0, (1, 2, 4, 8, 16)), (500.0, (1, 2, 4, 8, 16)), (800.0, (1, 2, 4, 8, 16)),
                      (1000.0, (4, 8, 12, 16))):
@@ -111,14 +117,27 @@ def test_table3_mesh_convergence(study):
         assert all(a > b for a, b in zip(e, e[1:])), (freq, e)
 
 
+def test_table3_default_element_at_1000_hz(study):
+    """Reference: the analytical discrete receptance.  The default rail element at 1000 Hz
+    (inside the pinned-pinned band): n = 4 within 1 %, n = 8 within 0.1 % (measured 0.49 %,
+    0.038 %; the IIE 24.6 %, 6.4 %), falling with n = 4, 8, 12 (h^4: 0.49, 0.038, 0.014 %)."""
+    main_res = study("table3").data[0]
+    i = list(main_res.frequencies_hz).index(1000.0)
+    e = [abs(main_res.row(n)[i]) for n in (4, 8, 12)]
+    assert e[0] < 1.0 and e[1] < 0.1 and e[0] > e[1] > e[2], e
+
+
 def test_table3_1000_hz_error_is_discretisation_not_reflection(study):
-    """At 1000 Hz the n = 8 and n = 12 differences are the same on 67 and 135 sleepers
-    (within 0.5 percentage points, against several % for the differences themselves):
-    they are mesh errors, not end reflections (those change with length; see 800 Hz)."""
-    main_res, check = study("table3").data
+    """IIE rail element: at 1000 Hz the n = 8 and n = 12 differences are the same on 67
+    and 135 sleepers (within 0.5 percentage points, against several % for the differences
+    themselves): they are mesh errors, not end reflections (those change with length; see
+    800 Hz)."""
+    _, _, main_res, check = study("table3").data
+    assert main_res.rail_element == check.rail_element == "iie"
     f = list(main_res.frequencies_hz)
     i = f.index(1000.0)
     for n in check.elements_per_span:
+        assert abs(main_res.row(n)[i]) > 2.0
         assert abs(main_res.row(n)[i] - check.row(n)[i]) < 0.5
 
 
@@ -175,12 +194,25 @@ def test_table4_absorbing_ends_not_worse_than_free(study):
 
 
 def test_table4_in_band_error_with_absorbing_ends_is_partly_mesh_error(study):
-    """With the end reflections damped (absorbing ends, 42.9 m), refining the rail mesh
-    from n = 8 to n = 16 lowers the largest error inside 890-1030 Hz: there, part of
-    the n = 8 error is the rail discretisation (see the Table 3 length check)."""
+    """IIE rail element: with the end reflections damped (absorbing ends, 42.9 m), refining
+    the rail mesh from n = 8 to n = 16 lowers the largest error inside 890-1030 Hz: there,
+    part of the n = 8 error is the rail discretisation (see the Table 3 length check)."""
+    res = study("table4").data
+    coarse, fine = res.case(67, "absorbing", 8, "iie"), res.case(67, "absorbing", 16, "iie")
+    assert res.max_in_band(fine) < res.max_in_band(coarse)
+
+
+def test_table4_default_element_42m_absorbing_n8_within_5_percent_everywhere(study):
+    """Reference: the analytical discrete receptance.  With the default rail element the
+    n = 8 mesh error is gone from the pinned-pinned band: at 42.9 m with absorbing ends
+    n = 8 is within 5 % at every grid frequency 10 Hz - 2 kHz (measured 3.1 %; the IIE
+    13.5 %), and n = 16 changes the in-band maximum by less than 0.1 percentage point."""
     res = study("table4").data
     coarse, fine = res.case(67, "absorbing", 8), res.case(67, "absorbing", 16)
-    assert res.max_in_band(fine) < res.max_in_band(coarse)
+    assert coarse.rail_element == "p2"
+    assert res.f5(coarse) == 2000.0
+    assert abs(res.max_in_band(fine) - res.max_in_band(coarse)) < 0.1
+    assert res.max_in_band(res.case(67, "absorbing", 8, "iie")) > 5.0
 
 
 # ---------------------------------------------------------------- Figure 5
