@@ -60,7 +60,8 @@ def two_input_system(offset_nodes=16) -> SecondOrderSystem:
 # ----------------------------------------------------------------------------- accuracy
 @pytest.mark.slow
 def test_reduced_receptance_within_one_percent(fe2d_case):
-    """Reference: the full FE receptance (1125 dof, direct sparse solves).  Target of
+    """Reference: the full FE receptance (default mesh and rail element: 2709 dof; direct
+    sparse solves).  Target of
     of the FMUs: complex relative error |H_r - H| / |H| <= 1 % at every one of the 400
     log-spaced frequencies 10 Hz - 2 kHz (free ends, absorbing ends, mid-span load)."""
     system, red, h_full, _ = fe2d_case
@@ -321,7 +322,7 @@ def test_factorisation_hook_and_memory_limit():
 # ---------------------------------------------------------------------- second strategy: arnoldi_reduce
 @pytest.mark.slow
 def test_arnoldi_reduce_meets_its_tolerance_against_the_full_model():
-    """Model 2 (1,125 dofs) by rational Arnoldi: against the full model's sparse
+    """Model 2 (default: 2,709 dofs) by rational Arnoldi: against the full model's sparse
     frequency response at all 400 grid frequencies (independent of the reduction) the
     error is below the tolerance 1e-3 and below the method's own estimate (which
     measures the smaller model on 3/4 of the Arnoldi vectors: measured 5e-9 vs 1.1e-6);

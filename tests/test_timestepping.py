@@ -203,7 +203,7 @@ def _hann_pulse(duration, h, n):
 
 @pytest.mark.slow
 def test_pulse_response_reduced_vs_full_newmark(fe2d_models):
-    """Reference: Newmark on the full 1125-dof FE model (no reduction), steps 1e-5 and
+    """Reference: Newmark on the full FE model (no reduction; 2709 dofs), steps 1e-5 and
     5e-6 s, Richardson-extrapolated (its own error estimate is asserted below 0.1 % of
     the peak).  Input: a 1 ms sin^2 (Hann) pulse of 10 kN, held per 1e-5 s step for both
     models, over 25 ms (the free-end reflections, 21 m away, arrive inside the window;
