@@ -7,7 +7,8 @@ pinned-pinned band 890-1030 Hz ("out"), and on a dense grid (the 400 points plus
 850-1100 Hz every 0.25 Hz, "dense"; for the mid-span load the 2 Hz either side of the
 pinned-pinned frequency are left out of "dense", because there the analytical mid-span
 receptance of the Table 1 track is singular).  Also the mesh alone: an exactly infinite
-FE track (Floquet on one FE bay) against the analytical one.
+FE track (Floquet on one FE bay) against the analytical one.  The rail is the IIE element
+(``rail_element="iie"``), the one the absorbing ends were designed and measured with.
 
 Run:  python benchmarks/absorbing_ends.py [--elements 16] [--quick]
 """
@@ -93,7 +94,8 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 for ends in ("free", "absorbing"):
                     try:
-                        sys_ = fe2d.build(p, n_sleepers=ns, elements_per_span=n, load_position=lp, ends=ends)
+                        sys_ = fe2d.build(p, n_sleepers=ns, elements_per_span=n, load_position=lp, ends=ends,
+                                          rail_element="iie")
                     except Exception as exc:  # noqa: BLE001 - report and go on
                         row.append(f"{'n/a':>10} {'':>6} {'':>6}")
                         print(exc)
