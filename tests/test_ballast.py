@@ -210,6 +210,28 @@ def test_system_is_symmetric_definite_and_banded():
     assert np.linalg.eigvalsh(s.damping.toarray()).min() > -1e-9 * abs(s.damping).max()
 
 
+def test_rail_interior_dofs_keep_the_band_order():
+    """The p2 rail's interior dofs (3 per element) take their element's midpoint x in the
+    band order: the dofs stay sorted along the track and the half bandwidth grows by at
+    most twice the interior block (measured 40 -> 46); the static compliance equals the
+    IIE rail's (1e-12; reference: the exact nodal statics of the IIE functions, which
+    the bubbles do not couple to in K); the size estimate counts the interior dofs."""
+    p = TrackParameters()
+    bw, comp = {}, {}
+    for el in ("iie", "p2"):
+        s = ballast.build(p, rail_element=el, **SMALL)
+        k = s.stiffness.tocoo()
+        bw[el] = int(np.abs(k.row - k.col).max())
+        comp[el] = _compliance(s)
+        assert np.all(np.diff(np.round(s.info["dof_x"], 9)) >= 0)
+        assert s.info["rail_element"] == el
+    n_el = (SMALL["n_sleepers"] - 1) * SMALL["elements_per_span"]
+    assert (ballast.dof_count(p, rail_element="p2", **SMALL)[0]
+            - ballast.dof_count(p, rail_element="iie", **SMALL)[0]) == 3 * n_el
+    assert bw["iie"] < bw["p2"] <= bw["iie"] + 2 * 3
+    assert comp["p2"] == pytest.approx(comp["iie"], rel=1e-12)
+
+
 def test_rigid_ballast_limit_is_rail_on_pads():
     """With the ballast made 1e5 times stiffer (and undamped) the bonded sleepers are
     clamped, so the track becomes a rail on discrete pads to rigid ground.  Reference:

@@ -384,7 +384,8 @@ def test_end_dashpots_table1(table1):
 
 def test_absorbing_damping_is_local_and_viscous(table1):
     """ends='absorbing' adds only diagonal rail dashpots inside the end zones and at the end
-    nodes (same values at both ends), nothing to K, M or the hysteretic part; with
+    nodes (same values at both ends; nodal dofs only, none on the default p2 element's
+    interior dofs), nothing to K, M or the hysteretic part; with
     absorbing_damping = 0 only the end dashpots remain."""
     free = fe2d.build(table1, n_sleepers=31)
     ab = fe2d.build(table1, n_sleepers=31, ends="absorbing")
@@ -397,6 +398,7 @@ def test_absorbing_damping_is_local_and_viscous(table1):
     depth = np.minimum(x, x[-1] - x)[nz // 2]
     assert depth.max() <= rail.ABSORBING_LENGTH + 1e-12
     np.testing.assert_allclose(d[:2 * x.size], d[:2 * x.size].reshape(-1, 2)[::-1].ravel(), rtol=1e-12)
+    assert ab.info["rail_dofs"] > 2 * x.size and not d[2 * x.size:].any()   # none on interior element dofs
     only_end = fe2d.build(table1, n_sleepers=31, ends="absorbing", absorbing_damping=0.0)
     d0 = (only_end.damping - free.damping).diagonal()
     c_w, c_t = rail.end_dashpots(table1)
