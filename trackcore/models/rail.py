@@ -13,8 +13,8 @@ follow the nodal ones in the rail block (element e's at 2 n_nodes + e n_int ..),
 nodal dofs stay at 2i, 2i+1.
 
 The rail runs from the first sleeper to the last (length (n_sleepers - 1) L_s: the default
-67 sleepers give the paper's 42.9 m) in ``elements_per_span`` IIE Timoshenko elements per
-span (:mod:`trackcore.elements`); the load acts above the middle sleeper ("sleeper") or at
+67 sleepers give the paper's 42.9 m) in ``elements_per_span`` Timoshenko elements per
+span (``rail_element``, :mod:`trackcore.elements`); the load acts above the middle sleeper ("sleeper") or at
 mid-span of the bay to its right ("midspan").  Absorbing ends (``ends="absorbing"``) are
 viscous dashpots from the rail to rigid ground, so they work in the time domain too: end
 dashpots from the free rail's wave resistance at the pinned-pinned frequency plus a graded
@@ -33,7 +33,8 @@ from ..parameters import ModelOption, ParameterError, TrackParameters
 
 __all__ = ["RailMesh", "RAIL_OPTIONS", "END_DASHPOT_FACTORS", "ABSORBING_LENGTH", "ABSORBING_DAMPING",
            "ABSORBING_EXPONENT", "absorbing_dashpots", "rail_wave_resistance", "end_dashpots",
-           "absorbing_rail_damping", "rail_matrices", "RAIL_ELEMENTS", "DEFAULT_RAIL_ELEMENT"]
+           "absorbing_rail_damping", "rail_matrices", "RAIL_ELEMENTS", "DEFAULT_RAIL_ELEMENT",
+           "interior_dofs_per_element"]
 
 #: End dashpots (c_w, c_theta) = these factors x the free rail's wave resistance
 #: (R_w, R_theta) at the pinned-pinned frequency (``docs/absorbing_ends.md``).
@@ -52,7 +53,11 @@ DEFAULT_RAIL_ELEMENT = "p2"
 
 
 def interior_dofs_per_element(rail_element: str) -> int:
-    """Interior (bubble) dofs of one rail element: 2 p - 1 for order p, 0 for the IIE."""
+    """Interior (bubble) dofs of one rail element: 2 p - 1 for order p, 0 for the IIE;
+    ParameterError for an unknown element."""
+    if not isinstance(rail_element, str) or rail_element not in RAIL_ELEMENTS:
+        raise ParameterError(f"rail_element must be one of {', '.join(map(repr, RAIL_ELEMENTS))}, "
+                             f"got {rail_element!r}")
     p = RAIL_ELEMENTS[rail_element]
     return 2 * p - 1 if p else 0
 
@@ -159,13 +164,13 @@ def rail_matrices(params: TrackParameters, x: np.ndarray, rail_element: str = "i
     rho_i = p.rail_density * p.rail_second_moment
     dm = beam_dof_map(np.arange(le.size))
     n = 2 * x.size
+    n_int = interior_dofs_per_element(rail_element)        # validates the name
     order = RAIL_ELEMENTS[rail_element]
     if order == 0:
         ke = timoshenko_beam_stiffness(le, ei, gs)
         me = timoshenko_beam_mass(le, p.rail_mass_per_length, rho_i, ei, gs)
     else:
         ke, me = timoshenko_hierarchical_element(le, ei, gs, p.rail_mass_per_length, rho_i, order)
-        n_int = interior_dofs_per_element(rail_element)
         dm = np.concatenate([dm, n + np.arange(le.size * n_int).reshape(le.size, n_int)], axis=1)
         n += le.size * n_int
     k = assemble(ke, dm, n)
@@ -221,9 +226,7 @@ class RailMesh:
                 f"elements_per_span must be even for a mid-span load (a node at mid-span), got {elements_per_span!r}")
         if ends not in ("free", "absorbing"):
             raise ParameterError(f"ends must be 'free' or 'absorbing', got {ends!r}")
-        if not isinstance(rail_element, str) or rail_element not in RAIL_ELEMENTS:
-            raise ParameterError(f"rail_element must be one of {', '.join(map(repr, RAIL_ELEMENTS))}, "
-                                 f"got {rail_element!r}")
+        interior_dofs_per_element(rail_element)               # ParameterError for an unknown element
         mesh = cls(sleeper_spacing=params.sleeper_spacing, n_sleepers=int(n_sleepers),
                    elements_per_span=int(elements_per_span), load_position=load_position, ends=ends,
                    absorbing_length=_check_number("absorbing_length", absorbing_length, True),
