@@ -135,11 +135,12 @@ def test_fe2d_fmu_matches_the_analytical_discrete_solution(track_fmu, kind):
     "virtually identical" results (12 rail elements per span, Sec. 3.1.1) and absorbing
     ends (a finite free-ended rail adds standing waves the infinite track has not).
 
-    Measured in the frequency domain (not asserted here): the default 8 elements per
-    span with free ends reach 3.95 % (at 1035 Hz, just above the band: the coarser mesh
-    shifts the pinned-pinned resonance); inside the band the FE model with absorbing
-    ends (12 elements per span) is 11.1 % off (validation report), so the 5 % target
-    inside it is not reached with the current absorbing-end defaults."""
+    Measured in the frequency domain (complex error, not asserted here), default rail
+    element p2: the default 8 elements per span with free ends reach 3.70 % (at 881 Hz, a
+    free-end reflection); with absorbing ends and 12 elements per span 0.67 % outside the
+    band and 9.8 % inside it, so the 5 % target inside it is not reached with the current
+    absorbing-end defaults.  (IIE rail: 3.9 % at 1036 Hz, where its coarser dispersion
+    shifts the pinned-pinned resonance; 1.8 % and 11.0 % with absorbing ends.)"""
     options = {"ends": "absorbing", "elements_per_span": 12}
     path, start = track_fmu(kind, "FE2DTrack", options)
     f, h, periodic = identify(path, step_size=2e-5, frequency_resolution=5.0, transient_periods=4,
