@@ -155,8 +155,9 @@ def test_identified_receptance_is_reciprocal_and_mirror_symmetric(identified, na
 def test_rigid_sleeper_fmu_symmetric_load_vs_analytical(identified, kind):
     """Model 3 under equal loads (H_LL + H_LR from the identified matrix) vs the exact
     infinite discrete-support track: complex error within 0.5 % below 500 Hz (measured
-    0.21 %) and within the paper's 5 % outside the pinned-pinned band (measured 3.9 %:
-    the free-ended 42.9 m model itself is 3.4 % off in magnitude at 1043 Hz)."""
+    0.21 %) and within the paper's 5 % outside the pinned-pinned band (measured 3.9 % with
+    the IIE rail, whose free-ended 42.9 m model itself is 3.4 % off in magnitude at
+    1043 Hz; with the p2 default the model is 3.4 % off at 890 Hz, a free-end reflection)."""
     f, h, _, _ = identified["FE3DRigidSleeperTrack", kind]
     ref = registry.receptance("analytical_discrete", P0, f)
     err = np.abs(h[:, 0, 0] + h[:, 0, 1] - ref) / np.abs(ref)
