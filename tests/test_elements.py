@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from trackcore.elements import (assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness,
-                                timoshenko_hierarchical_element)
+from trackcore.elements import (_hierarchical_quadrature, assemble, beam_dof_map, timoshenko_beam_mass,
+                                timoshenko_beam_stiffness, timoshenko_hierarchical_element)
 from trackcore.parameters import ParameterError, TrackParameters
 
 P = TrackParameters()
@@ -261,13 +261,20 @@ def test_hierarchical_nodal_block_is_the_iie(order, l):
     """Reference: the closed-form IIE matrices (Reddy 1997).  The hierarchical element's
     nodal block equals them (1e-12 of the largest entry), and its bubbles do not couple
     to the nodal dofs in K (the IIE fields are static solutions, energy-orthogonal to
-    fields that vanish at the nodes), which keeps nodal statics exact."""
+    fields that vanish at the nodes), which keeps nodal statics exact: the quadrature
+    gives that coupling at round-off (1e-12), and the element stores it as exact zeros
+    (so no round-off entries enter the sparsity pattern of K); the rest equals the
+    quadrature."""
     k, m = timoshenko_hierarchical_element(l, EI, GA, RA, RI, order)
+    kq, mq = _hierarchical_quadrature(l, EI, GA, RA, RI, order)
     assert k.shape == m.shape == (1, 2 * order + 3, 2 * order + 3)
     k0, m0 = timoshenko_beam_stiffness(l, EI, GA), timoshenko_beam_mass(l, RA, RI, EI, GA)
     assert np.abs(k[0, :4, :4] - k0).max() <= 1e-12 * np.abs(k0).max()
     assert np.abs(m[0, :4, :4] - m0).max() <= 1e-12 * np.abs(m0).max()
-    assert np.abs(k[0, :4, 4:]).max() <= 1e-12 * np.abs(k0).max()
+    assert np.abs(kq[0, :4, 4:]).max() <= 1e-12 * np.abs(k0).max()
+    assert not k[0, :4, 4:].any() and not k[0, 4:, :4].any()
+    np.testing.assert_array_equal(k[0, 4:, 4:], kq[0, 4:, 4:])
+    np.testing.assert_array_equal(m, mq)
     assert np.abs(m[0, :4, 4:]).max() > 1e-3 * np.abs(m0).max()     # but they do in M (dynamics)
 
 

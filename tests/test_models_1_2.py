@@ -212,11 +212,19 @@ def test_model2_structure(table1, rail_element, n_dofs):
 
 def _banded_cholesky_ok(a: sp.spmatrix) -> bool:
     """True if the symmetric sparse matrix is positive definite (banded Cholesky after a
-    reverse Cuthill-McKee ordering)."""
+    reverse Cuthill-McKee ordering, or in the given order when that band is narrower: a
+    matrix whose graph falls into many pieces, such as K with the p2 rail's bubbles, can
+    get a wide RCM band)."""
     a = sp.csr_matrix(a)
+
+    def band(m):
+        m = m.tocoo()
+        return int(np.max(np.abs(m.row - m.col))) if m.nnz else 0
     order = reverse_cuthill_mckee(a, symmetric_mode=True)
     b = a[order][:, order].tocoo()
-    bw = int(np.max(np.abs(b.row - b.col))) if b.nnz else 0
+    if band(a) < band(b):
+        b = a.tocoo()
+    bw = band(b)
     n = a.shape[0]
     ab = np.zeros((bw + 1, n))
     lower = b.row >= b.col

@@ -135,8 +135,21 @@ def timoshenko_hierarchical_element(length, bending_stiffness, shear_stiffness, 
     2 .. p+1) and p - 1 interior theta-bubble amplitudes [rad] (degrees 2 .. p).
 
     length l [m] (array over elements); EI [N m^2], kappa G A [N] (real); rho A [kg/m];
-    rho I [kg m].  p = 1 adds one quadratic w bubble to the IIE.  ParameterError for an
-    order outside 1 .. 8 or a stiffness that is not positive, finite and real."""
+    rho I [kg m].  p = 1 adds one quadratic w bubble to the IIE.  The stiffness coupling
+    of bubbles and nodal dofs, zero in exact arithmetic (the IIE fields are static
+    solutions), is stored as exact zeros.  ParameterError for an order outside 1 .. 8 or
+    a stiffness that is not positive, finite and real."""
+    k, m = _hierarchical_quadrature(length, bending_stiffness, shear_stiffness, mass_per_length,
+                                    rotary_inertia_per_length, order)
+    k[:, :4, 4:] = 0.0
+    k[:, 4:, :4] = 0.0
+    return k, m
+
+
+def _hierarchical_quadrature(length, bending_stiffness, shear_stiffness, mass_per_length,
+                             rotary_inertia_per_length, order: int = 2):
+    """:func:`timoshenko_hierarchical_element`'s K and M as integrated by Gauss
+    quadrature (K's nodal-bubble coupling at its round-off level)."""
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= 8:
         raise ParameterError(f"order must be an integer in 1 .. 8 (degree 9 is past any refinement), got {order!r}")
     order = int(order)
