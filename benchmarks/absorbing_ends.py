@@ -8,7 +8,8 @@ pinned-pinned band 890-1030 Hz ("out"), and on a dense grid (the 400 points plus
 pinned-pinned frequency are left out of "dense", because there the analytical mid-span
 receptance of the Table 1 track is singular).  Also the mesh alone: an exactly infinite
 FE track (3 sleepers with semi-infinite FE track ends, ``benchmarks/track_ends.py``)
-against the analytical one.
+against the analytical one.  The rail is the IIE element (``rail_element="iie"``), the one
+the absorbing ends were designed and measured with.
 
 Run:  python benchmarks/absorbing_ends.py [--elements 16] [--quick]
 """
@@ -30,7 +31,7 @@ def infinite_fe_receptance(params: TrackParameters, f_hz, elements_per_span: int
     of 3 sleepers with the semi-infinite FE track attached at both ends
     (``ends="semi_infinite"``, ``docs/track_ends.md``).  Frequency domain only."""
     return fe2d.build(params, n_sleepers=3, elements_per_span=elements_per_span, load_position=load_position,
-                      ends="semi_infinite").receptance(f_hz)[:, 0, 0]
+                      ends="semi_infinite", rail_element="iie").receptance(f_hz)[:, 0, 0]
 
 
 def main(argv=None):
@@ -64,7 +65,8 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 for ends in ("free", "absorbing"):
                     try:
-                        sys_ = fe2d.build(p, n_sleepers=ns, elements_per_span=n, load_position=lp, ends=ends)
+                        sys_ = fe2d.build(p, n_sleepers=ns, elements_per_span=n, load_position=lp, ends=ends,
+                                          rail_element="iie")
                     except Exception as exc:  # noqa: BLE001 - report and go on
                         row.append(f"{'n/a':>10} {'':>6} {'':>6}")
                         print(exc)
