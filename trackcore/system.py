@@ -51,7 +51,10 @@ class SecondOrderSystem:
     hysteretic_stiffness K_h (n, n) or None.  ``input_names``/``output_names``
     label the columns of B and rows of L; ``info`` carries model facts (mesh,
     node positions) for reports; ``banded``: the dofs are numbered along the track
-    (factorise in natural order, see :mod:`trackcore.linalg`)."""
+    (factorise in natural order, see :mod:`trackcore.linalg`); ``element_interior``:
+    (n_elements, p) dofs of element interiors (bubble modes), each row coupled only to
+    itself and its element's other dofs, which :meth:`receptance` condenses exactly at
+    every frequency (:class:`InteriorCondensation`)."""
 
     mass: sp.spmatrix
     damping: sp.spmatrix
@@ -63,6 +66,7 @@ class SecondOrderSystem:
     output_names: tuple[str, ...] = ("rail_displacement",)
     info: dict = field(default_factory=dict)
     banded: bool = False
+    element_interior: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.mass.shape[0]
@@ -82,6 +86,11 @@ class SecondOrderSystem:
             raise ValueError("input_names does not match the columns of input_matrix")
         if len(self.output_names) != self.output_matrix.shape[0]:
             raise ValueError("output_names does not match the rows of output_matrix")
+        if self.element_interior is not None:
+            ei = np.atleast_2d(np.asarray(self.element_interior, dtype=np.int64))
+            if ei.size == 0 or np.any((ei < 0) | (ei >= n)) or np.unique(ei).size != ei.size:
+                raise ValueError("element_interior must hold distinct dof indices in [0, n)")
+            self.element_interior = ei
 
     # ------------------------------------------------------------------ facts
     @property
@@ -127,6 +136,22 @@ class SecondOrderSystem:
         f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
         if np.any(~np.isfinite(f)) or np.any(f < 0):
             raise ValueError("frequencies must be finite and >= 0 Hz")
+        condensed = self._condensation()
+        if condensed is not None:
+            return condensed.receptance(f)
+        return self._receptance(f)
+
+    def _condensation(self) -> "InteriorCondensation | None":
+        if self.element_interior is None:
+            return None
+        if "_condensed" not in self.__dict__:
+            self.__dict__["_condensed"] = InteriorCondensation.of(self)
+        return self.__dict__["_condensed"]
+
+    def _receptance(self, f: np.ndarray, corrections=None) -> np.ndarray:
+        """The frequency response by one LU per frequency; ``corrections`` (optional):
+        (dof pairs (k, 2), column of each pair (k,), values (n_freq, n_columns)): Z gains
+        values[i, column] at each pair at frequency index i (contributions summed)."""
         order = self._bandwidth_order()
         M = self.mass[order][:, order].tocsc()
         C = self.damping[order][:, order].tocsc()
@@ -137,9 +162,19 @@ class SecondOrderSystem:
         L = self.output_matrix[:, order]
         # one sparsity pattern for every frequency: Z(w) is formed on its data array alone
         pattern = (abs(K) + abs(M) + abs(C)).tocsc()
+        if corrections is not None:
+            inverse = np.empty(self.n_dofs, dtype=np.int64)
+            inverse[order] = np.arange(self.n_dofs)
+            pairs, column, extra = corrections
+            pr, pc = inverse[pairs[:, 0]], inverse[pairs[:, 1]]
+            pattern = (pattern + sp.csc_matrix((np.ones(pr.size), (pr, pc)), shape=pattern.shape)).tocsc()
         pattern.sort_indices()
         at = pattern.tocoo()                      # entries in the pattern's (column-major) data order
         k, m, c = (np.asarray(a.tocsr()[at.row, at.col]).ravel() for a in (K, M, C))
+        if corrections is not None:
+            where = sp.csr_matrix((np.arange(1, at.row.size + 1), (at.row, at.col)), shape=pattern.shape)
+            slots = np.asarray(where[pr, pc]).ravel() - 1
+            scatter = sp.csr_matrix((np.ones(slots.size), (slots, column)), shape=(at.row.size, extra.shape[1]))
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
         rhs = B.astype(complex)
         band = BandSolver(at.row, at.col, self.n_dofs)
@@ -147,6 +182,8 @@ class SecondOrderSystem:
         for i, fi in enumerate(f):
             w = 2 * np.pi * fi
             values = k - w**2 * m + 1j * w * c
+            if corrections is not None:
+                values += scatter @ extra[i]
             if narrow:
                 x = band.solve(values, rhs)
             else:
@@ -164,3 +201,111 @@ class SecondOrderSystem:
         and has no static meaning."""
         x = sparse_lu(self.stiffness, ordering=self.lu_ordering)(self.input_matrix)
         return self.output_matrix @ np.asarray(x).reshape(self.n_dofs, -1)
+
+
+#: Elements whose interior blocks agree to this relative difference share one condensation.
+_SAME_ELEMENT_RTOL = 1e-12
+
+
+@dataclass
+class InteriorCondensation:
+    """Exact condensation of element-interior dofs, frequency by frequency:
+    Z_NN(omega) - sum_e Z_Ne Z_ee^-1 Z_eN on the other (nodal) dofs N, the interior blocks
+    Z_ee of identical elements (equal to :data:`_SAME_ELEMENT_RTOL`) inverted once for all
+    frequencies.  Build it with :meth:`of`; ``docs/models.md`` has the measurements."""
+
+    system: SecondOrderSystem
+    nodal: SecondOrderSystem
+    pairs: np.ndarray              # (n_elements * nb * nb, 2) nodal dof pairs of each element's boundary block
+    element_group: np.ndarray      # (n_elements,) group of each element
+    interior: dict                 # "k", "kh", "c", "m" -> (G, p, p) interior blocks of each group
+    coupling: dict                 # the same -> (G, p, nb) interior-to-boundary blocks
+    coupling_t: dict               # the same -> (G, nb, p) boundary-to-interior blocks
+
+    @classmethod
+    def of(cls, system: SecondOrderSystem) -> "InteriorCondensation | None":
+        """The condensation of ``system.element_interior``, or None where it does not
+        apply (loads or outputs on interior dofs, interiors coupled across elements,
+        elements with different numbers of boundary dofs)."""
+        el = system.element_interior
+        n, (n_el, p) = system.n_dofs, el.shape
+        interior = el.ravel()
+        if np.any(system.input_matrix[interior]) or np.any(system.output_matrix[:, interior]):
+            return None
+        is_interior = np.zeros(n, dtype=bool)
+        is_interior[interior] = True
+        element_of = np.full(n, -1, dtype=np.int64)
+        element_of[el] = np.arange(n_el)[:, None]
+        kh = system.hysteretic_stiffness if system.hysteretic_stiffness is not None else sp.csr_matrix((n, n))
+        mats = {"k": system.stiffness.tocsr(), "kh": kh.tocsr(), "c": system.damping.tocsr(),
+                "m": system.mass.tocsr()}
+        pattern = (abs(mats["k"]) + abs(mats["kh"]) + abs(mats["c"]) + abs(mats["m"])).tocsr()
+        rows = pattern[interior].tocoo()
+        row_element, col = rows.row // p, rows.col
+        if np.any(is_interior[col] & (element_of[col] != row_element)):
+            return None                                  # interiors coupled across elements
+        pairs = np.unique(np.stack([row_element[~is_interior[col]], col[~is_interior[col]]], axis=1), axis=0)
+        counts = np.bincount(pairs[:, 0], minlength=n_el)
+        if counts.min() != counts.max() or counts[0] == 0:
+            return None
+        boundary = pairs[:, 1].reshape(n_el, counts[0])  # sorted per element
+        nb = boundary.shape[1]
+
+        def gather(a, r, c, shape):
+            return np.asarray(a[r.ravel(), c.ravel()]).reshape(shape)
+
+        ii_r, ii_c = np.broadcast_arrays(el[:, :, None], el[:, None, :])
+        ib_r, ib_c = np.broadcast_arrays(el[:, :, None], boundary[:, None, :])
+        blocks = {name: (gather(a, ii_r, ii_c, (n_el, p, p)), gather(a, ib_r, ib_c, (n_el, p, nb)),
+                         gather(a, ib_c, ib_r, (n_el, p, nb)).transpose(0, 2, 1)) for name, a in mats.items()}
+        # identical elements: the same blocks to round-off (scaled by each matrix's largest entry)
+        parts = []
+        for name in mats:
+            stack = np.concatenate([b.reshape(n_el, -1) for b in blocks[name]], axis=1)
+            scale = np.max(np.abs(stack)) or 1.0
+            parts.append(stack / scale)
+        key = np.concatenate(parts, axis=1)
+        _, first, group = np.unique(np.round(key, 11), axis=0, return_index=True, return_inverse=True)
+        group = group.ravel()
+        if np.max(np.abs(key - key[first][group])) > _SAME_ELEMENT_RTOL * 1e2:
+            return None
+        nodal_dofs = np.flatnonzero(~is_interior)
+        new_index = np.full(n, -1, dtype=np.int64)
+        new_index[nodal_dofs] = np.arange(nodal_dofs.size)
+
+        def sub(a):
+            return a[nodal_dofs][:, nodal_dofs]
+
+        nodal = SecondOrderSystem(
+            mass=sub(mats["m"]), damping=sub(mats["c"]), stiffness=sub(mats["k"]),
+            hysteretic_stiffness=None if system.hysteretic_stiffness is None else sub(mats["kh"]),
+            input_matrix=system.input_matrix[nodal_dofs], output_matrix=system.output_matrix[:, nodal_dofs],
+            input_names=system.input_names, output_names=system.output_names, info=system.info,
+            banded=system.banded)
+        nb_new = new_index[boundary]
+        pairs = np.stack([np.broadcast_to(nb_new[:, :, None], (n_el, nb, nb)).ravel(),
+                          np.broadcast_to(nb_new[:, None, :], (n_el, nb, nb)).ravel()], axis=1)
+        return cls(system=system, nodal=nodal, pairs=pairs, element_group=group,
+                   interior={k: v[0][first] for k, v in blocks.items()},
+                   coupling={k: v[1][first] for k, v in blocks.items()},
+                   coupling_t={k: v[2][first] for k, v in blocks.items()})
+
+    def _at(self, blocks: dict, w: np.ndarray) -> np.ndarray:
+        """Z(omega) = K + i K_h + i omega C - omega^2 M of ``blocks`` at every omega [rad/s]."""
+        w = w[:, None, None, None]
+        return blocks["k"] + 1j * blocks["kh"] + 1j * w * blocks["c"] - w**2 * blocks["m"]
+
+    def receptance(self, frequencies_hz: np.ndarray) -> np.ndarray:
+        """H [m/N] of the full system at ``frequencies_hz`` [Hz] (see :class:`SecondOrderSystem`)."""
+        f = np.asarray(frequencies_hz, dtype=float)
+        w = 2 * np.pi * f
+        try:
+            x = np.linalg.solve(self._at(self.interior, w), self._at(self.coupling, w))
+        except np.linalg.LinAlgError:      # an element's clamped-interior resonance: no condensation
+            return self.system._receptance(f)
+        correction = -self._at(self.coupling_t, w) @ x          # (F, G, nb, nb)
+        if not np.all(np.isfinite(correction)):
+            return self.system._receptance(f)
+        nb = correction.shape[-1]
+        column = (self.element_group[:, None] * nb**2 + np.arange(nb**2)[None, :]).ravel()
+        return self.nodal._receptance(f, corrections=(self.pairs, column, correction.reshape(f.size, -1)))

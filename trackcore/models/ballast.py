@@ -330,4 +330,4 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
         mass=perm(mass), damping=perm(damping.tocsr()), stiffness=perm(stiffness),
         hysteretic_stiffness=perm(hysteretic.tocsr()), input_matrix=b[order][:, None],
         output_matrix=b[order][None, :], input_names=("wheel_force",), output_names=("rail_displacement",),
-        info=info, banded=True)
+        info=info, banded=True, element_interior=None if rail.interior_dofs is None else inv[rail.interior_dofs])

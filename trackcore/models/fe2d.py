@@ -75,4 +75,5 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
     return SecondOrderSystem(
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
         input_matrix=b, output_matrix=b.T, info=dict(model="fe2d", **mesh.info()),
+        element_interior=mesh.interior_dofs,
     )

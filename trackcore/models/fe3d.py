@@ -283,7 +283,9 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     info.update(extra_info or {})
     return SecondOrderSystem(
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
-        input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES, info=info)
+        input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES, info=info,
+        element_interior=None if mesh.interior_dofs is None else np.vstack([mesh.interior_dofs,
+                                                                           n_one + mesh.interior_dofs]))
 
 
 def build_rigid_sleeper(params: TrackParameters, **options) -> SecondOrderSystem:

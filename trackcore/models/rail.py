@@ -261,6 +261,16 @@ class RailMesh:
         return self.dof_count(self.n_sleepers, self.elements_per_span, self.rail_element)
 
     @property
+    def interior_dofs(self) -> np.ndarray | None:
+        """Rail dofs of each element's interior (bubble) modes, (n_elements, 2p - 1), or
+        None for the IIE (no interior dofs)."""
+        n_int = interior_dofs_per_element(self.rail_element)
+        if n_int == 0:
+            return None
+        n_el = self.n_nodes - 1
+        return 2 * self.n_nodes + np.arange(n_el * n_int).reshape(n_el, n_int)
+
+    @property
     def dof_x(self) -> np.ndarray:
         """Position x [m] of each rail dof: its node's, or an interior dof's element midpoint."""
         x = self.node_x
