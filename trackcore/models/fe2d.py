@@ -78,4 +78,5 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
         input_matrix=b, output_matrix=b.T, info=dict(model="fe2d", **mesh.info()),
         boundary=() if ends is None else (ends,),
+        element_interior=mesh.interior_dofs,
     )
