@@ -24,7 +24,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("models.rail",),
     ("models.two_dof", "models.fe2d", "models.fe3d"),
     ("models.ballast",),
-    ("reduction.basis",),
+    ("reduction.basis", "reduction.substructure"),
     ("reduction.krylov", "reduction.arnoldi", "reduction.cache"),
     ("reduction",),
     ("statespace",),

@@ -42,12 +42,15 @@ class ReductionSpec:
     kept on disk (:mod:`trackcore.reduction.cache`) and an FMU of the model ships the
     reduced model of its defaults; max_tolerance: the tolerance used is at most this;
     for_frequency_response: a receptance on many frequencies goes through the reduced
-    model (a sparse LU per frequency of the full model is too slow)."""
+    model (a sparse LU per frequency of the full model is too slow); settings: the
+    strategy's own settings, as (name, value) pairs (e.g. the Arnoldi ``factorization``),
+    used when the model's strategy runs (part of the cache key)."""
 
     strategy: str = "krylov"
     cached: bool = False
     max_tolerance: float | None = None
     for_frequency_response: bool = False
+    settings: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -133,7 +136,8 @@ register(ModelSpec("fe3d_ballast", "Model 5: flexible sleepers on a brick-elemen
                                    "symmetric load)",
                    options=ballast.OPTIONS, build=ballast.build, load_cases={"symmetric": (1.0,)},
                    parameters=TABLE1_PARAMETERS + _SLEEPER_PARAMETERS + _BALLAST_LAYER_PARAMETERS,
-                   reduction=ReductionSpec("arnoldi", cached=True, max_tolerance=1e-3, for_frequency_response=True),
+                   reduction=ReductionSpec("arnoldi", cached=True, max_tolerance=1e-3, for_frequency_response=True,
+                                           settings=(("factorization", "bays"),)),
                    size=ballast.dof_count))
 
 
@@ -355,11 +359,14 @@ def reduced_model(name: str, params: TrackParameters | None = None, *, f_max: fl
 
 def _reduction_settings(how: ReductionSpec, f_min, f_max, tolerance, strategy=None, settings=None) -> dict:
     """The settings a reduction runs with (and its cache key holds): the strategy (the
-    model's unless named), its extra ``settings``, the band [Hz] and the tolerance
-    (at most the model's ``max_tolerance``)."""
+    model's unless named), the model's settings of its own strategy (``how.settings``),
+    the extra ``settings``, the band [Hz] and the tolerance (at most the model's
+    ``max_tolerance``)."""
     if how.max_tolerance is not None:
         tolerance = min(tolerance, how.max_tolerance)
-    return dict(settings or {}, strategy=strategy or how.strategy, f_min=float(f_min), f_max=float(f_max),
+    strategy = strategy or how.strategy
+    own = dict(how.settings) if strategy == how.strategy else {}
+    return dict(own, **(settings or {}), strategy=strategy, f_min=float(f_min), f_max=float(f_max),
                 tolerance=float(tolerance))
 
 

@@ -325,7 +325,8 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
                 ballast_layers=int(ballast_layers), sleeper_node_y=y_s, sleeper_dofs_each=nl,
                 sleeper_dof_names=tuple(local_names), seat_node=seat_node, n_rail_dofs=n_rail,
                 n_sleeper_dofs=n_sleeper_dofs, n_ballast_dofs=n_b, dof_kind=kind, dof_x=x_dof[order],
-                load_dof=int(inv[2 * load_node]), sleeper_beam=beam_info)
+                load_dof=int(inv[2 * load_node]), sleeper_beam=beam_info,
+                bay_cuts=p.sleeper_spacing * (np.arange(n_sleepers - 1) + 0.5))   # mid-gap planes [m]
     return SecondOrderSystem(
         mass=perm(mass), damping=perm(damping.tocsr()), stiffness=perm(stiffness),
         hysteretic_stiffness=perm(hysteretic.tocsr()), input_matrix=b[order][:, None],

@@ -20,8 +20,13 @@ from ..parameters import ParameterError
 from ..system import SecondOrderSystem, log_frequencies
 from .basis import (Basis, ReducedSystem, check_band, check_frequencies, check_integers, dynamic_stiffness, factorizer,
                     finish, receptance_error, reduced_response, system_operators)
+from .substructure import bay_structure
 
-__all__ = ["arnoldi_reduce", "default_workers"]
+__all__ = ["arnoldi_reduce", "default_workers", "FACTORIZATIONS"]
+
+#: Direct solvers :func:`arnoldi_reduce` can factorise Z(s0) with: one sparse LU of the
+#: whole matrix, or the substructured solver over periodic bays.
+FACTORIZATIONS = ("sparse_lu", "bays")
 
 #: State shared with forked worker processes of :func:`arnoldi_reduce` (set before the pool starts).
 _ARNOLDI_JOB: dict = {}
@@ -51,32 +56,73 @@ def _arnoldi_at(omega: float) -> dict:
     steps = job["steps"] if omega else job["static_steps"]
     M, C = ops["M"], ops["C"]
     dtype = complex if cplx else float
-    tops = []
-    for col in range(B.shape[1]):
-        Q = np.empty((2 * n, steps), dtype=dtype)
-        x0 = np.asarray(solve(B[:, col].astype(dtype))).ravel()
-        r = np.concatenate([x0, (s0 / gamma) * x0])
-        beta0 = np.linalg.norm(r)
-        k = 0
-        for k in range(steps):
-            nr = np.linalg.norm(r)
-            for _ in range(2):                                     # classical Gram-Schmidt, and again
-                if not k:                                          # if the norm fell by over 1/sqrt(2)
-                    break
-                r = r - Q[:, :k] @ (Q[:, :k].T @ r.conj()).conj()
-                before, nr = nr, np.linalg.norm(r)
-                if nr > 0.7071 * before:
-                    break
-            if not nr > 1e-12 * beta0:                             # invariant subspace: done
-                break
-            Q[:, k] = r / nr
-            q1, q2 = Q[:n, k], Q[n:, k]
-            y1 = -np.asarray(solve(_real_times(M, gamma * q2 + s0 * q1) + _real_times(C, q1))).ravel()
-            r = np.concatenate([y1, (q1 + s0 * y1) / gamma])
-            k += 1
-        tops.append(Q[:n, :k])
+    tops = [_two_level_arnoldi(solve, M, C, np.asarray(B[:, col], dtype=dtype), s0, gamma, steps)
+            for col in range(B.shape[1])]
     t2 = time.perf_counter()
     return dict(omega=omega, vectors=tops, factorization_s=t1 - t0, solve_s=t2 - t1)
+
+
+def _orthogonalize(basis, v):
+    """v minus its components along the orthonormal rows of ``basis`` (classical
+    Gram-Schmidt, again if the norm fell by over 1/sqrt(2)); returns (v, coefficients, norm)."""
+    nrm = np.linalg.norm(v)
+    h = np.zeros(basis.shape[0], dtype=np.result_type(basis, v))
+    for _ in range(2):
+        if not basis.shape[0]:
+            break
+        c = (basis @ v.conj()).conj()
+        v = v - basis.T @ c
+        h = h + c
+        before, nrm = nrm, np.linalg.norm(v)
+        if nrm > 0.7071 * before:
+            break
+    return v, h, nrm
+
+
+def _two_level_arnoldi(solve, M, C, b, s0, gamma, steps):
+    """Up to ``steps`` shift-and-invert Arnoldi vectors at s0 of the linearised pencil
+    of s^2 M + s C + K (scaled by ``gamma`` [rad/s]) from the start [x0; (s0/gamma) x0],
+    x0 = Z(s0)^-1 b, in two levels: each vector is [U a; U b], U an orthonormal basis of
+    the displacement halves, so that the Gram-Schmidt steps work on n-vectors and short
+    coefficient vectors (the same Krylov space as on the 2n-vectors); returns the
+    displacement halves U a, (n, <= steps)."""
+    n = b.size
+    dtype = np.result_type(b, s0)
+    U = np.empty((steps + 1, n), dtype=dtype)                  # rows: orthonormal displacement basis
+    x0 = np.asarray(solve(b)).ravel()
+    nu0 = np.linalg.norm(x0)
+    U[0] = x0 / nu0
+    j = 1
+    A = np.zeros((steps, steps + 1), dtype=dtype)               # Arnoldi vector k = [U^T A[k]; U^T Bc[k]]
+    Bc = np.zeros((steps, steps + 1), dtype=dtype)
+    top = np.zeros(steps + 1, dtype=dtype)
+    bottom = np.zeros(steps + 1, dtype=dtype)
+    top[0], bottom[0] = nu0, (s0 / gamma) * nu0
+    beta0 = np.hypot(abs(top[0]), abs(bottom[0]))
+    n_vec = 0
+    for k in range(steps):
+        r = np.concatenate([top[:j], bottom[:j]])
+        r, _, nr = _orthogonalize(np.hstack([A[:k, :j], Bc[:k, :j]]), r)
+        if not nr > 1e-12 * beta0:                              # invariant subspace: done
+            break
+        A[k, :j], Bc[k, :j] = r[:j] / nr, r[j:] / nr
+        n_vec = k + 1
+        if n_vec == steps:
+            break
+        q = U[:j].T @ np.column_stack([A[k, :j], Bc[k, :j]])    # displacement and velocity halves
+        q1, q2 = q[:, 0], q[:, 1]
+        y1 = -np.asarray(solve(_real_times(M, gamma * q2 + s0 * q1) + _real_times(C, q1))).ravel()
+        y0 = np.linalg.norm(y1)
+        y1, h, nu = _orthogonalize(U[:j], y1)
+        top[:] = 0.0
+        top[:j] = h
+        if nu > 1e-12 * y0:                                     # a new displacement direction
+            U[j] = y1 / nu
+            top[j] = nu
+            j += 1
+        bottom[:] = 0.0
+        bottom[:j] = (A[k, :j] + s0 * top[:j]) / gamma          # (q1 + s0 y1) / gamma in U
+    return U[:j].T @ A[:n_vec, :j].T
 
 
 def default_workers() -> int:
@@ -100,8 +146,8 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
                    tolerance: float = 1e-3, steps: int = 46, static_steps: int | None = None,
                    initial_frequencies=None, shifts_per_round: int = 2,
                    max_rounds: int = 6, grid_points: int = 400, residual_points: int = 64,
-                   factorize: Callable | None = None, workers: int | None = None,
-                   progress: Callable[[dict], None] | None = None) -> ReducedSystem:
+                   factorize: Callable | None = None, factorization: str = "sparse_lu",
+                   workers: int | None = None, progress: Callable[[dict], None] | None = None) -> ReducedSystem:
     """Reduce a big ``system`` (10^5 dofs) by rational Arnoldi at a few expansion
     frequencies, few factorisations and no extra solves for the error control
     (``docs/reduction.md``): receptance within ``tolerance`` from ``f_min`` to ``f_max``
@@ -114,7 +160,11 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     ``max_rounds`` (RuntimeWarning if the estimate is still above the tolerance).  The
     estimate compares the model with the one on the first 3/4 of every point's vectors
     at ``grid_points`` log-spaced frequencies.  factorize: ``matrix -> solve`` (default
-    :func:`trackcore.linalg.sparse_lu` in the system's ordering); workers: forked
+    :func:`trackcore.linalg.sparse_lu` in the system's ordering), or, when not given,
+    ``factorization`` 'bays' for the substructured direct solver of
+    :mod:`~trackcore.reduction.substructure` when the system's bays are periodic
+    (``info["factorization"]`` says which ran; the sparse LU otherwise, the default
+    'sparse_lu'); workers: forked
     processes factorising the points of a round (default :func:`default_workers`; the
     result does not depend on it); progress: called with a dict before each round
     (stage 'factorising', shifts_hz), after each point (stage 'added': shift_hz, order)
@@ -156,6 +206,15 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     if not round_shifts:
         raise ParameterError("initial_frequencies is empty")
 
+    if factorization not in FACTORIZATIONS:
+        raise ParameterError(f"factorization must be one of {FACTORIZATIONS}, got {factorization!r}")
+    used = "given" if factorize is not None else "sparse_lu"
+    if factorize is None and factorization == "bays":
+        bays = bay_structure(system, [ops[k] for k in ops])
+        if bays is not None:
+            factorize, used = bays.factorize, f"bays ({bays.n_bays} bays of {bays.n_kinds} kinds)"
+        else:
+            used = "sparse_lu (bays not periodic)"
     _ARNOLDI_JOB.clear()
     _ARNOLDI_JOB.update(ops=ops, B=B, steps=steps, static_steps=static_steps, gamma=gamma,
                         factorize=factorize or factorizer(system))
@@ -238,6 +297,6 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
                 n_dofs_full=n, order=r, n_states=2 * r, shifts_hz=[w / (2 * np.pi) for w in shifts],
                 n_factorizations=len(shifts), rounds=rounds, estimate=estimate, max_error_estimate=estimate,
                 converged=converged, tolerance=tolerance, f_min=f_min, f_max=f_max, steps=steps,
-                workers=int(workers), factorization_time_s=t_fact, solve_time_s=t_solve,
+                workers=int(workers), factorization=used, factorization_time_s=t_fact, solve_time_s=t_solve,
                 build_time_s=time.perf_counter() - t0)
     return finish(basis, system, info)

@@ -189,15 +189,19 @@ class Basis:
         """As :meth:`add`, by blocks (for many columns of a big model): block classical
         Gram-Schmidt against the basis, twice, then orthonormalisation of the block
         through the eigenvectors of its M-Gram matrix (directions with relative
-        eigenvalue <= drop_tolerance dropped), twice; return how many were appended."""
-        M = self.ops["M"]
-        X = self._unit_columns(vectors)
+        eigenvalue <= drop_tolerance dropped), twice; return how many were appended.
+        M X is formed once and carried through the combinations (M V is kept)."""
+        X = np.array(vectors, dtype=float).reshape(self.n, -1)
+        MX = np.asarray(self.ops["M"] @ X)
+        nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, MX), 0.0))
+        ok = np.isfinite(nrm0) & (nrm0 > 0)
+        X, MX = X[:, ok] / nrm0[ok], MX[:, ok] / nrm0[ok]
         r = self.r
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
         for _ in range(2):
             if r:
-                X = X - V @ (MV.T @ X)
-            MX = M @ X
+                c = MV.T @ X
+                X, MX = X - V @ c, MX - MV @ c
             lam, q = np.linalg.eigh(0.5 * (X.T @ MX + MX.T @ X))
             keep = lam > drop_tolerance * max(1.0, lam.max()) if lam.size else lam > 0
             T = q[:, keep] / np.sqrt(lam[keep])
