@@ -12,7 +12,7 @@ from trackcore.models import ballast
 from trackcore.parameters import NumericalError, ParameterError, TrackParameters
 from trackcore.reduction import arnoldi_reduce
 from trackcore.reduction.basis import dynamic_stiffness, system_operators
-from trackcore.reduction.substructure import bay_structure
+from trackcore.reduction.substructure import BayOperator, bay_structure
 
 #: A coarse Model 5 mesh: 7 sleepers, 1,000-odd dofs.
 COARSE = dict(n_sleepers=7, elements_per_span=4, footprint_elements=1, gap_elements=2, ballast_layers=2,
@@ -122,3 +122,20 @@ def test_model5_reduces_with_bays_through_the_registry():
     own = registry._reduction_settings(how, 10.0, 2000.0, 1e-3)
     other = registry._reduction_settings(how, 10.0, 2000.0, 1e-3, strategy="krylov")
     assert own["factorization"] == "bays" and "factorization" not in other
+
+
+def test_bay_operator_equals_the_sparse_product(coarse):
+    """M x and C x by bays (one block per kind, all its bays at once) against scipy's
+    sparse product of the whole matrix, real and complex x: equal to round-off; a
+    matrix without equal bays is refused."""
+    st = bay_structure(coarse)
+    rng = np.random.default_rng(6)
+    x = rng.standard_normal(coarse.n_dofs) + 1j * rng.standard_normal(coarse.n_dofs)
+    for a in (coarse.mass, coarse.damping, coarse.stiffness):
+        op = BayOperator(st, a)
+        for v in (x, x.real):
+            ref = a @ v
+            assert np.max(np.abs(op(v) - ref)) <= 1e-13 * np.max(np.abs(ref))
+    m = coarse.mass + sp.diags(rng.uniform(size=coarse.n_dofs))
+    with pytest.raises(ValueError, match="equal bays"):
+        BayOperator(st, m)

@@ -12,6 +12,7 @@ import multiprocessing
 import os
 import time
 import warnings
+from functools import partial
 from typing import Callable
 
 import numpy as np
@@ -20,7 +21,7 @@ from ..parameters import ParameterError
 from ..system import SecondOrderSystem, log_frequencies
 from .basis import (Basis, ReducedSystem, check_band, check_frequencies, check_integers, dynamic_stiffness, factorizer,
                     finish, receptance_error, reduced_response, system_operators)
-from .substructure import bay_structure
+from .substructure import BayOperator, bay_structure
 
 __all__ = ["arnoldi_reduce", "default_workers", "FACTORIZATIONS"]
 
@@ -47,14 +48,13 @@ def _arnoldi_at(omega: float) -> dict:
     input, the displacement halves of the Arnoldi vectors (n, <= steps), and timings [s]."""
     job = _ARNOLDI_JOB
     ops, B, gamma = job["ops"], job["B"], job["gamma"]
-    n = B.shape[0]
     t0 = time.perf_counter()
     solve = job["factorize"](dynamic_stiffness(ops, omega))
     t1 = time.perf_counter()
     cplx = bool(omega) or "Kh" in ops
     s0 = 1j * omega if cplx else 0.0
     steps = job["steps"] if omega else job["static_steps"]
-    M, C = ops["M"], ops["C"]
+    M, C = job["products"]
     dtype = complex if cplx else float
     tops = [_two_level_arnoldi(solve, M, C, np.asarray(B[:, col], dtype=dtype), s0, gamma, steps)
             for col in range(B.shape[1])]
@@ -84,8 +84,8 @@ def _two_level_arnoldi(solve, M, C, b, s0, gamma, steps):
     of s^2 M + s C + K (scaled by ``gamma`` [rad/s]) from the start [x0; (s0/gamma) x0],
     x0 = Z(s0)^-1 b, in two levels: each vector is [U a; U b], U an orthonormal basis of
     the displacement halves, so that the Gram-Schmidt steps work on n-vectors and short
-    coefficient vectors (the same Krylov space as on the 2n-vectors); returns the
-    displacement halves U a, (n, <= steps)."""
+    coefficient vectors (the same Krylov space as on the 2n-vectors); ``M``, ``C``:
+    callables v -> M v, C v; returns the displacement halves U a, (n, <= steps)."""
     n = b.size
     dtype = np.result_type(b, s0)
     U = np.empty((steps + 1, n), dtype=dtype)                  # rows: orthonormal displacement basis
@@ -111,7 +111,7 @@ def _two_level_arnoldi(solve, M, C, b, s0, gamma, steps):
             break
         q = U[:j].T @ np.column_stack([A[k, :j], Bc[k, :j]])    # displacement and velocity halves
         q1, q2 = q[:, 0], q[:, 1]
-        y1 = -np.asarray(solve(_real_times(M, gamma * q2 + s0 * q1) + _real_times(C, q1))).ravel()
+        y1 = -np.asarray(solve(M(gamma * q2 + s0 * q1) + C(q1))).ravel()
         y0 = np.linalg.norm(y1)
         y1, h, nu = _orthogonalize(U[:j], y1)
         top[:] = 0.0
@@ -209,14 +209,16 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     if factorization not in FACTORIZATIONS:
         raise ParameterError(f"factorization must be one of {FACTORIZATIONS}, got {factorization!r}")
     used = "given" if factorize is not None else "sparse_lu"
+    products = tuple(partial(_real_times, ops[k]) for k in ("M", "C"))
     if factorize is None and factorization == "bays":
         bays = bay_structure(system, [ops[k] for k in ops])
         if bays is not None:
             factorize, used = bays.factorize, f"bays ({bays.n_bays} bays of {bays.n_kinds} kinds)"
+            products = tuple(BayOperator(bays, ops[k]) for k in ("M", "C"))
         else:
             used = "sparse_lu (bays not periodic)"
     _ARNOLDI_JOB.clear()
-    _ARNOLDI_JOB.update(ops=ops, B=B, steps=steps, static_steps=static_steps, gamma=gamma,
+    _ARNOLDI_JOB.update(ops=ops, B=B, steps=steps, static_steps=static_steps, gamma=gamma, products=products,
                         factorize=factorize or factorizer(system))
     pool = None
     try:

@@ -73,6 +73,9 @@ class BayStructure:
 def _same(a: sp.csr_matrix, b: sp.csr_matrix) -> bool:
     if a.shape != b.shape:
         return False
+    if a.nnz == b.nnz and np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices):
+        scale = max(np.abs(a.data).max(initial=0.0), np.abs(b.data).max(initial=0.0))
+        return bool(np.all(np.abs(a.data - b.data) <= _EQUAL_RTOL * scale))
     scale = max(abs(a).max(), abs(b).max())
     return bool(abs(a - b).max() <= _EQUAL_RTOL * scale)
 
@@ -107,10 +110,13 @@ def bay_structure(system: SecondOrderSystem, operators=None) -> BayStructure | N
         seg[lo[c]:hi[c]] = 2 * c + 1
         seg[hi[c]:(lo[c + 1] if c + 1 < cuts.size else n)] = 2 * c + 2
     for a in ops:
-        coo = a.tocoo()
-        d = np.abs(seg[coo.row] - seg[coo.col])
-        odd = (seg[coo.row] % 2 == 1) & (seg[coo.col] % 2 == 1)
-        if np.any((d > 2) | ((d == 2) & ~odd)):
+        a.sort_indices()
+        nz = np.diff(a.indptr) > 0
+        rows = np.flatnonzero(nz)
+        first, last = seg[a.indices[a.indptr[:-1][nz]]], seg[a.indices[a.indptr[1:][nz] - 1]]
+        own = seg[rows]
+        reach = np.where(own % 2 == 1, 2, 1)            # an interface row reaches the next interface
+        if np.any(first < own - reach) or np.any(last > own + reach):
             return None                                  # a coupling across a cut
     n_bays = cuts.size + 1
     structure = BayStructure(n=n, inner=np.stack([inner_lo, inner_hi], axis=1),
@@ -154,18 +160,21 @@ class BaySolver:
             a = cols[i0:i1]
             face = np.r_[s:i0, i1:e]
             e_rows = cols[face].tocsr()                          # Z[faces, interior]
+            touched = np.unique(e_rows.indices)                  # interior dofs next to a face
+            e_rows = e_rows[:, touched]
             e_cols = z[:, face][i0:i1].toarray()                 # Z[interior, faces]
             solve = sparse_lu(a)
             w = np.asarray(solve(e_cols))                        # A^-1 Z[interior, faces]
-            self.kinds[int(r)] = dict(solve=solve, rows=e_rows, w=w, schur=np.asarray(e_rows @ w),
+            self.kinds[int(r)] = dict(solve=solve, rows=e_rows, touched=touched, w=w,
+                                      schur=np.asarray(e_rows @ w[touched]),
                                       n_left=i0 - s, bays=np.flatnonzero(st.kind == r))
         # interface blocks S_cc, S_c,c+1, S_c+1,c: Z's minus the bays' condensed parts
-        zr = z.tocsr()
         nc = nb - 1
+        cols = [z[:, g0:g1] for g0, g1 in st.iface]             # Z[:, G_c]
         diag, upper, lower = [], [], []
         for c in range(nc):
             g0, g1 = (int(v) for v in st.iface[c])
-            d = zr[g0:g1, g0:g1].toarray()
+            d = cols[c][g0:g1].toarray()
             left, right = self.kinds[int(st.kind[c])], self.kinds[int(st.kind[c + 1])]
             nl = left["n_left"]
             d = d - left["schur"][nl:, nl:] - right["schur"][:g1 - g0, :g1 - g0]
@@ -173,19 +182,31 @@ class BaySolver:
             if c + 1 < nc:
                 h0, h1 = (int(v) for v in st.iface[c + 1])
                 k = g1 - g0
-                upper.append(zr[g0:g1, h0:h1].toarray() - right["schur"][:k, k:])
-                lower.append(zr[h0:h1, g0:g1].toarray() - right["schur"][k:, :k])
-        # block LU: P_0 = S_00, P_c = S_cc - S_c,c-1 P_c-1^-1 S_c-1,c
+                upper.append(cols[c + 1][g0:g1].toarray() - right["schur"][:k, k:])
+                lower.append(cols[c][h0:h1].toarray() - right["schur"][k:, :k])
+        # block LU: P_0 = S_00, P_c = S_cc - S_c,c-1 P_c-1^-1 S_c-1,c (LAPACK getrf/getrs)
+        getrf, self._getrs = sla.get_lapack_funcs(("getrf", "getrs"), (diag[0],))
         self.lu, self.y, self.lower = [], [], lower
         p = diag[0]
         for c in range(nc):
-            lu = sla.lu_factor(p, check_finite=False)
-            self.lu.append(lu)
+            lu, piv, info = getrf(p, overwrite_a=True)
+            if info != 0:
+                raise NumericalError(f"substructured factorisation: interface system {c} is singular (getrf info {info})")
+            self.lu.append((lu, piv))
             if c + 1 < nc:
-                y = sla.lu_solve(lu, upper[c], check_finite=False)
+                y = self._lu_solve(c, upper[c])
                 self.y.append(y)
                 p = diag[c + 1] - lower[c] @ y
         self._check(z)
+
+    def _lu_solve(self, c, b):
+        """P_c^-1 b for a 2-D b (a complex b with a real P_c: real and imaginary parts)."""
+        lu, piv = self.lu[c]
+        if np.iscomplexobj(b) and not np.iscomplexobj(lu):
+            k = b.shape[1]
+            x = self._getrs(lu, piv, np.hstack([b.real, b.imag]))[0]
+            return x[:, :k] + 1j * x[:, k:]
+        return self._getrs(lu, piv, b)[0]
 
     def _check(self, z):
         rng = np.random.default_rng(0)
@@ -212,9 +233,12 @@ class BaySolver:
         ys = {}
         for r, kd in self.kinds.items():
             bays = kd["bays"]
-            blk = np.hstack([f[st.inner[b, 0]:st.inner[b, 1]] for b in bays])
-            y = np.asarray(kd["solve"](blk.astype(dtype, copy=False))).reshape(blk.shape)
-            h = kd["rows"] @ y                                   # Z[faces, interior] y
+            n_i = int(st.inner[bays[0], 1] - st.inner[bays[0], 0])
+            blk = np.empty((n_i, bays.size * k), dtype=dtype, order="F")
+            for j, b in enumerate(bays):
+                blk[:, j * k:(j + 1) * k] = f[st.inner[b, 0]:st.inner[b, 1]]
+            y = np.asarray(kd["solve"](blk)).reshape(blk.shape)
+            h = kd["rows"] @ np.ascontiguousarray(y[kd["touched"]])   # Z[faces, interior] y
             nl = kd["n_left"]
             for j, b in enumerate(bays):
                 hb = h[:, j * k:(j + 1) * k]
@@ -227,7 +251,7 @@ class BaySolver:
         w = []
         for c in range(nc):
             zc = g[c] if c == 0 else g[c] - self.lower[c - 1] @ w[c - 1]
-            w.append(sla.lu_solve(self.lu[c], zc, check_finite=False))
+            w.append(self._lu_solve(c, zc))
         u = [None] * nc
         u[-1] = w[-1]
         for c in range(nc - 2, -1, -1):
@@ -241,3 +265,49 @@ class BaySolver:
             for j, b in enumerate(bays):
                 out[st.inner[b, 0]:st.inner[b, 1]] = x[:, j * k:(j + 1) * k]
         return out[:, 0] if one else out.reshape(rhs.shape)
+
+
+class BayOperator:
+    """y = A x [units of A times x] for a sparse ``matrix`` on which ``structure`` was
+    detected (its bays of one kind have equal rows), by bays: one sparse block per kind
+    applied to all its bays' windows of x at once (many vectors per pass over the
+    block, instead of one pass over the whole matrix), interface rows as they are.
+    Checked against ``matrix @ x`` once (ValueError if it differs beyond round-off)."""
+
+    def __init__(self, structure: BayStructure, matrix):
+        st = self.st = structure
+        a = sp.csr_matrix(matrix)
+        self.kinds = []
+        for r in np.unique(st.kind):
+            s, e = st.span(r)
+            i0, i1 = (int(v) for v in st.inner[r])
+            bays = np.flatnonzero(st.kind == r)
+            self.kinds.append((a[i0:i1, s:e].tocsr(), bays, np.array([st.span(b)[0] for b in bays]), e - s))
+        self.faces = np.concatenate([np.arange(g0, g1) for g0, g1 in st.iface])
+        self.face_rows = a[self.faces]
+        x = np.random.default_rng(1).standard_normal(st.n)
+        ref = a @ x
+        if np.max(np.abs(self(x) - ref)) > 1e-12 * max(np.max(np.abs(ref)), 1e-300):
+            raise ValueError("the matrix does not have the bay structure's equal bays")
+
+    def __call__(self, x):
+        st = self.st
+        x = np.asarray(x)
+        cplx = np.iscomplexobj(x)
+        xr = x.reshape(st.n, -1)
+        if cplx:
+            xr = np.hstack([xr.real, xr.imag])
+        c = xr.shape[1]
+        out = np.empty((st.n, c))
+        for block, bays, starts, width in self.kinds:
+            win = np.empty((width, bays.size * c))
+            for j, s in enumerate(starts):
+                win[:, j * c:(j + 1) * c] = xr[s:s + width]
+            y = block @ win
+            for j, b in enumerate(bays):
+                out[st.inner[b, 0]:st.inner[b, 1]] = y[:, j * c:(j + 1) * c]
+        out[self.faces] = self.face_rows @ xr
+        if cplx:
+            h = c // 2
+            out = out[:, :h] + 1j * out[:, h:]
+        return out.reshape(x.shape)

@@ -1,0 +1,125 @@
+"""Model 5's reduction with the substructured solver over identical bays against the
+same reduction with one sparse LU per expansion point, side by side in one run.
+
+    python benchmarks/model5_bays_benchmark.py [--default-mesh] [--repeat N] [--no-check]
+
+Each run is a fresh Python process (one process, no workers; peak memory is its
+``ru_maxrss``) timing what ``registry.receptance`` does for 400 frequencies on an empty
+cache: build Model 5, reduce it (rational Arnoldi, ``factorization`` 'bays' or
+'sparse_lu'), solve the reduced model at the 400 log-spaced frequencies 10 Hz - 2 kHz.
+The two factorisations alternate (``--repeat`` pairs) so that both see the same load of
+a shared machine; the load average is printed with every run.  The first 'bays' run is
+also checked (not timed) against direct sparse solves of the full model at
+``table5_benchmark.CHECK_HZ``; the two models are compared at all 400 frequencies.
+Prints a table; asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table5_benchmark import CHECK_HZ, PAPER_SIZE_MESH  # noqa: E402
+
+
+def child(options: dict, factorization: str, out: str | None, check: bool) -> dict:
+    """In this fresh process: build + reduce + 400 frequencies, timed; optionally save
+    the 400-frequency receptance to ``out`` (.npy) and (``check``, not timed) compare the
+    reduced model with direct sparse solves of the full model at CHECK_HZ."""
+    import resource
+    import time
+
+    import numpy as np
+
+    from trackcore import registry
+    from trackcore.parameters import TrackParameters
+    from trackcore.system import log_frequencies
+
+    p = TrackParameters()
+    f = log_frequencies()
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    system = registry.build_system("fe3d_ballast", p, **options)
+    t_build = time.perf_counter() - t0
+    red = registry.reduced_model("fe3d_ballast", p, system=system, tolerance=1e-3, cache=False,
+                                 settings=dict(factorization=factorization), **options)
+    h = red.receptance(f)[:, 0, 0]
+    total = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    if out:
+        np.save(out, h)
+    info = red.info
+    extra = {}
+    if check:
+        fc = np.array(CHECK_HZ)
+        d = system.receptance(fc)[:, 0, 0]
+        extra["direct_max_rel_error"] = float(np.max(np.abs(red.receptance(fc)[:, 0, 0] - d) / np.abs(d)))
+    return dict(**extra, factorization=info["factorization"], dof=system.n_dofs, time_s=total, build_s=t_build,
+                factorization_s=info["factorization_time_s"], solve_s=info["solve_time_s"], order=info["order"],
+                estimate=info["estimate"], peak_mb=peak, load_before=load, load_after=os.getloadavg()[0])
+
+
+def run(args: list[str]) -> dict:
+    env = dict(os.environ)
+    env.pop("TRACKCORE_WORKERS", None)
+    out = subprocess.run([sys.executable, __file__] + args, capture_output=True, text=True, env=env)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-3000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--check", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--options", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--default-mesh", action="store_true", help="Model 5's default mesh instead of the paper-size one")
+    ap.add_argument("--repeat", type=int, default=1, help="pairs of runs (default 1)")
+    ap.add_argument("--no-check", action="store_true", help="skip the direct-solve check")
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(json.loads(args.options), args.child, args.out, args.check)))
+        return 0
+    options = {} if args.default_mesh else PAPER_SIZE_MESH
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="model5_bays_") as tmp:
+        npy = {m: str(Path(tmp) / f"{m}.npy") for m in ("bays", "sparse_lu")}
+        for i in range(args.repeat):
+            for method in ("bays", "sparse_lu"):
+                check = ["--check"] if method == "bays" and i == 0 and not args.no_check else []
+                rows.append(run(["--child", method, "--options", json.dumps(options), "--out", npy[method]] + check))
+                print(f"  {method}: {rows[-1]['time_s']:.1f} s", file=sys.stderr, flush=True)
+        hb, hl = np.load(npy["bays"]), np.load(npy["sparse_lu"])
+        versus = float(np.max(np.abs(hb - hl) / np.abs(hl)))
+    mesh = "default mesh" if args.default_mesh else "paper-size mesh " + json.dumps(PAPER_SIZE_MESH)
+    print(f"Model 5, {mesh}, {rows[0]['dof']:,} dof: build + reduction + 400 frequencies, one process each, "
+          f"{os.cpu_count()} CPUs")
+    head = (f"{'factorization':<34}{'time s':>8}{'build s':>9}{'factor. s':>10}{'Arnoldi s':>10}{'order':>6}"
+            f"{'estimate':>10}{'peak MB':>9}{'load':>12}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(f"{r['factorization']:<34}{r['time_s']:>8.1f}{r['build_s']:>9.1f}{r['factorization_s']:>10.1f}"
+              f"{r['solve_s']:>10.1f}{r['order']:>6}{r['estimate']:>10.1e}{r['peak_mb']:>9.0f}"
+              f"{r['load_before']:>6.1f}{r['load_after']:>6.1f}")
+    bays = [r["time_s"] for r in rows if r["factorization"].startswith("bays")]
+    lu = [r["time_s"] for r in rows if not r["factorization"].startswith("bays")]
+    print(f"time ratio sparse_lu / bays (runs side by side): {sum(lu) / sum(bays):.2f}; load = 1-minute "
+          "load average before and after each run")
+    if "direct_max_rel_error" in rows[0]:
+        print(f"bays model vs direct sparse solves of the full model at {', '.join(f'{x:g}' for x in CHECK_HZ)} Hz: "
+              f"max rel. error {rows[0]['direct_max_rel_error']:.1e}")
+    print(f"bays model vs sparse_lu model at the 400 frequencies: max rel. difference {versus:.1e}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
