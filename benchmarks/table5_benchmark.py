@@ -9,7 +9,8 @@ Each model runs in a fresh Python process (so that peak memory, ``ru_maxrss``, i
 own and nothing is cached in memory), timing ``registry.receptance`` on 400 log-spaced
 frequencies 10 Hz - 2 kHz *including the model build*.  Model 5 (``fe3d_ballast``) runs
 with an empty reduced-model cache (cold: build + Arnoldi reduction + 400 reduced solves,
-``--workers`` processes factorising expansion points in parallel, default 2)
+``--workers`` processes factorising expansion points in parallel, default 1; the
+reduction factorises by substructuring over the identical bays, ``docs/results_model5.md``)
 and then again in a second process with the cache it left (warm), on the registry
 default mesh and on a mesh of the paper's size (~179k dof, ``PAPER_SIZE_MESH``), the
 latter with a direct-solve check of the reduced model at ``CHECK_HZ`` (not timed).
@@ -55,6 +56,7 @@ def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
     from trackcore.system import log_frequencies
 
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    load = os.getloadavg()[0]
     p = TrackParameters()
     f = log_frequencies()
     progress = []
@@ -72,7 +74,7 @@ def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
         extra = dict(build_s=t_build, cache=red.info["cache"], order=red.info["order"],
                      n_factorizations=red.info["n_factorizations"],
                      factorization_s=red.info.get("factorization_time_s"), solve_s=red.info.get("solve_time_s"),
-                     progress=progress)
+                     factorization=red.info.get("factorization", "-"), progress=progress)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         extra["worker_peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         extra["workers"] = workers
@@ -91,7 +93,8 @@ def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         dof = registry.build_system(name, p, **options).n_dofs if spec.is_system else None
         extra = {}
-    return dict(name=name, dof=dof, time_s=total, peak_mb=peak, baseline_mb=base, **extra)
+    return dict(name=name, dof=dof, time_s=total, peak_mb=peak, baseline_mb=base, load=(load, os.getloadavg()[0]),
+                **extra)
 
 
 def run_child(name, options=None, check=0, cache_dir=None, workers=1) -> dict:
@@ -128,8 +131,9 @@ def main(argv=None) -> int:
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--options", default="{}", help=argparse.SUPPRESS)
     ap.add_argument("--check", type=int, default=0, help=argparse.SUPPRESS)
-    ap.add_argument("--workers", type=int, default=2,
-                    help="processes factorising Model 5's expansion points in parallel (default 2: both cores)")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="processes factorising Model 5's expansion points in parallel (default 1: one process, "
+                         "the library default)")
     ap.add_argument("--only", nargs="+", default=None)
     ap.add_argument("--no-fmu", action="store_true", help="skip the FMU columns")
     ap.add_argument("--no-paper-size", action="store_true", help="skip Model 5 at the paper's mesh size")
@@ -179,12 +183,13 @@ def main(argv=None) -> int:
     for label, r, _ in rows:
         if "order" in r:
             print(f"{label}: build {r['build_s']:.1f} s, reduction order {r['order']} from {r['n_factorizations']} "
-                  f"factorisations with {r['workers']} worker process(es) (summed over them: "
+                  f"factorisations ({r['factorization']}) with {r['workers']} worker process(es) (summed over them: "
                   f"{r['factorization_s']:.1f} s factorising, {r['solve_s']:.1f} s in Arnoldi steps), "
                   f"error estimate {r['estimate']:.1e}, peak memory of a worker {r['worker_peak_mb']:.0f} MB; "
                   + (f"check vs direct solves at {', '.join(f'{x:.0f}' for x in r['check_hz'])} Hz: "
                      f"max rel. error {r['check_max_rel_error']:.1e}; " if "check_hz" in r else "")
-                  + f"shifts (n, Hz, order, s): {r['progress']}")
+                  + f"shifts (n, Hz, order, s): {r['progress']}; load average {r['load'][0]:.1f} before, "
+                  f"{r['load'][1]:.1f} after")
     return 0
 
 
