@@ -61,7 +61,8 @@ def child(options: dict, factorization: str, out: str | None, check: bool) -> di
         fc = np.array(CHECK_HZ)
         d = system.receptance(fc)[:, 0, 0]
         extra["direct_max_rel_error"] = float(np.max(np.abs(red.receptance(fc)[:, 0, 0] - d) / np.abs(d)))
-    return dict(**extra, factorization=info["factorization"], dof=system.n_dofs, time_s=total, build_s=t_build,
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return dict(**extra, cpu_s=usage.ru_utime + usage.ru_stime, factorization=info["factorization"], dof=system.n_dofs, time_s=total, build_s=t_build,
                 factorization_s=info["factorization_time_s"], solve_s=info["solve_time_s"], order=info["order"],
                 estimate=info["estimate"], peak_mb=peak, load_before=load, load_after=os.getloadavg()[0])
 
@@ -102,18 +103,19 @@ def main(argv=None) -> int:
     mesh = "default mesh" if args.default_mesh else "paper-size mesh " + json.dumps(PAPER_SIZE_MESH)
     print(f"Model 5, {mesh}, {rows[0]['dof']:,} dof: build + reduction + 400 frequencies, one process each, "
           f"{os.cpu_count()} CPUs")
-    head = (f"{'factorization':<34}{'time s':>8}{'build s':>9}{'factor. s':>10}{'Arnoldi s':>10}{'order':>6}"
+    head = (f"{'factorization':<34}{'time s':>8}{'CPU s':>7}{'build s':>9}{'factor. s':>10}{'Arnoldi s':>10}{'order':>6}"
             f"{'estimate':>10}{'peak MB':>9}{'load':>12}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['factorization']:<34}{r['time_s']:>8.1f}{r['build_s']:>9.1f}{r['factorization_s']:>10.1f}"
+        print(f"{r['factorization']:<34}{r['time_s']:>8.1f}{r['cpu_s']:>7.1f}{r['build_s']:>9.1f}{r['factorization_s']:>10.1f}"
               f"{r['solve_s']:>10.1f}{r['order']:>6}{r['estimate']:>10.1e}{r['peak_mb']:>9.0f}"
               f"{r['load_before']:>6.1f}{r['load_after']:>6.1f}")
     bays = [r["time_s"] for r in rows if r["factorization"].startswith("bays")]
     lu = [r["time_s"] for r in rows if not r["factorization"].startswith("bays")]
-    print(f"time ratio sparse_lu / bays (runs side by side): {sum(lu) / sum(bays):.2f}; load = 1-minute "
-          "load average before and after each run")
+    print(f"time ratio sparse_lu / bays (runs side by side): {sum(lu) / sum(bays):.2f}; time = wall clock, "
+          "CPU = user + system time of the run's process (imports included); load = 1-minute load average "
+          "before and after each run")
     if "direct_max_rel_error" in rows[0]:
         print(f"bays model vs direct sparse solves of the full model at {', '.join(f'{x:g}' for x in CHECK_HZ)} Hz: "
               f"max rel. error {rows[0]['direct_max_rel_error']:.1e}")

@@ -93,8 +93,9 @@ def child(name: str, options: dict, check: int, workers: int = 1) -> dict:
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         dof = registry.build_system(name, p, **options).n_dofs if spec.is_system else None
         extra = {}
+    usage = resource.getrusage(resource.RUSAGE_SELF)
     return dict(name=name, dof=dof, time_s=total, peak_mb=peak, baseline_mb=base, load=(load, os.getloadavg()[0]),
-                **extra)
+                cpu_s=usage.ru_utime + usage.ru_stime, **extra)
 
 
 def run_child(name, options=None, check=0, cache_dir=None, workers=1) -> dict:
@@ -188,8 +189,8 @@ def main(argv=None) -> int:
                   f"error estimate {r['estimate']:.1e}, peak memory of a worker {r['worker_peak_mb']:.0f} MB; "
                   + (f"check vs direct solves at {', '.join(f'{x:.0f}' for x in r['check_hz'])} Hz: "
                      f"max rel. error {r['check_max_rel_error']:.1e}; " if "check_hz" in r else "")
-                  + f"shifts (n, Hz, order, s): {r['progress']}; load average {r['load'][0]:.1f} before, "
-                  f"{r['load'][1]:.1f} after")
+                  + f"shifts (n, Hz, order, s): {r['progress']}; CPU time of the process {r['cpu_s']:.1f} s "
+                  f"(imports included); load average {r['load'][0]:.1f} before, {r['load'][1]:.1f} after")
     return 0
 
 
