@@ -121,20 +121,18 @@ def bay_structure(system: SecondOrderSystem, operators=None) -> BayStructure | N
     n_bays = cuts.size + 1
     structure = BayStructure(n=n, inner=np.stack([inner_lo, inner_hi], axis=1),
                              iface=np.stack([lo, hi], axis=1), kind=np.zeros(n_bays, dtype=np.int64))
-    blocks = []
+    kind = np.arange(n_bays)
+    reps: dict[int, list] = {}                           # representative bay -> its blocks (only those kept)
     for b in range(n_bays):
         s, e = structure.span(b)
         i0, i1 = structure.inner[b]
-        blocks.append([a[i0:i1, s:e] for a in ops] + [(i0 - s, e - i1)])
-    kind = np.arange(n_bays)
-    reps: list[int] = []
-    for b in range(n_bays):
-        for r in reps:
-            if blocks[r][-1] == blocks[b][-1] and all(_same(p, q) for p, q in zip(blocks[r][:-1], blocks[b][:-1])):
+        blocks = [a[i0:i1, s:e] for a in ops] + [(i0 - s, e - i1)]
+        for r, rb in reps.items():
+            if rb[-1] == blocks[-1] and all(_same(p, q) for p, q in zip(rb[:-1], blocks[:-1])):
                 kind[b] = r
                 break
         else:
-            reps.append(b)
+            reps[b] = blocks
     counts = np.bincount(kind, minlength=n_bays)
     if counts.max() < MIN_SHARED_FRACTION * n_bays:
         return None
