@@ -99,14 +99,16 @@ class ReducedSystem(SecondOrderSystem):
 
 class Basis:
     """Growing M-orthonormal real basis V with the products P V (P = K, M, C, K_h) and
-    the projected matrices V^T P V kept up to date."""
+    the projected matrices V^T P V kept up to date.  V and P V are stored by columns
+    (Fortran order): a new block is one contiguous stretch, and the memory of columns
+    not yet used is never touched."""
 
     def __init__(self, n, operators: dict, capacity=64):
         self.ops = operators                                   # name -> sparse (n, n)
         self.n = n
         self.r = 0
-        self.V = np.empty((n, capacity))
-        self.PV = {k: np.empty((n, capacity)) for k in operators}
+        self.V = np.empty((n, capacity), order="F")
+        self.PV = {k: np.empty((n, capacity), order="F") for k in operators}
         self.red = {k: np.empty((capacity, capacity)) for k in operators}
 
     def _grow(self, need):
@@ -116,7 +118,7 @@ class Basis:
         new = max(need, 2 * cap)
 
         def g(a, square=False):
-            b = np.empty((a.shape[0] if not square else new, new))
+            b = np.empty((a.shape[0] if not square else new, new), order="F")
             if square:
                 b[:self.r, :self.r] = a[:self.r, :self.r]
             else:
@@ -195,13 +197,17 @@ class Basis:
         MX = np.asarray(self.ops["M"] @ X)
         nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, MX), 0.0))
         ok = np.isfinite(nrm0) & (nrm0 > 0)
-        X, MX = X[:, ok] / nrm0[ok], MX[:, ok] / nrm0[ok]
+        if not ok.all():
+            X, MX = X[:, ok], MX[:, ok]
+        X /= nrm0[ok]                                          # in place: big temporaries are costly
+        MX /= nrm0[ok]
         r = self.r
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
         for _ in range(2):
             if r:
                 c = MV.T @ X
-                X, MX = X - V @ c, MX - MV @ c
+                X -= V @ c
+                MX -= MV @ c
             lam, q = np.linalg.eigh(0.5 * (X.T @ MX + MX.T @ X))
             keep = lam > drop_tolerance * max(1.0, lam.max()) if lam.size else lam > 0
             T = q[:, keep] / np.sqrt(lam[keep])
