@@ -182,29 +182,23 @@ class BaySolver:
                 k = g1 - g0
                 upper.append(cols[c + 1][g0:g1].toarray() - right["schur"][:k, k:])
                 lower.append(cols[c][h0:h1].toarray() - right["schur"][k:, :k])
-        # block LU: P_0 = S_00, P_c = S_cc - S_c,c-1 P_c-1^-1 S_c-1,c (LAPACK getrf/getrs)
-        getrf, self._getrs = sla.get_lapack_funcs(("getrf", "getrs"), (diag[0],))
-        self.lu, self.y, self.lower = [], [], lower
+        # block LU: P_0 = S_00, P_c = S_cc - S_c,c-1 P_c-1^-1 S_c-1,c; P_c^-1 kept explicitly
+        # (LAPACK getrf + getri: one matrix-vector product per interface and solve)
+        getrf, getri = sla.get_lapack_funcs(("getrf", "getri"), (diag[0],))
+        self.inv, self.y, self.lower = [], [], lower
         p = diag[0]
         for c in range(nc):
             lu, piv, info = getrf(p, overwrite_a=True)
+            if info == 0:
+                inv, info = getri(lu, piv, overwrite_lu=True)
             if info != 0:
-                raise NumericalError(f"substructured factorisation: interface system {c} is singular (getrf info {info})")
-            self.lu.append((lu, piv))
+                raise NumericalError(f"substructured factorisation: interface system {c} is singular (LAPACK info {info})")
+            self.inv.append(inv)
             if c + 1 < nc:
-                y = self._lu_solve(c, upper[c])
+                y = inv @ upper[c]
                 self.y.append(y)
                 p = diag[c + 1] - lower[c] @ y
         self._check(z)
-
-    def _lu_solve(self, c, b):
-        """P_c^-1 b for a 2-D b (a complex b with a real P_c: real and imaginary parts)."""
-        lu, piv = self.lu[c]
-        if np.iscomplexobj(b) and not np.iscomplexobj(lu):
-            k = b.shape[1]
-            x = self._getrs(lu, piv, np.hstack([b.real, b.imag]))[0]
-            return x[:, :k] + 1j * x[:, k:]
-        return self._getrs(lu, piv, b)[0]
 
     def _check(self, z):
         rng = np.random.default_rng(0)
@@ -249,7 +243,7 @@ class BaySolver:
         w = []
         for c in range(nc):
             zc = g[c] if c == 0 else g[c] - self.lower[c - 1] @ w[c - 1]
-            w.append(self._lu_solve(c, zc))
+            w.append(self.inv[c] @ zc)
         u = [None] * nc
         u[-1] = w[-1]
         for c in range(nc - 2, -1, -1):
