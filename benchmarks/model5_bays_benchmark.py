@@ -52,7 +52,8 @@ def child(options: dict, factorization: str, out: str | None, check: bool) -> di
                                  settings=dict(factorization=factorization), **options)
     h = red.receptance(f)[:, 0, 0]
     total = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    usage = resource.getrusage(resource.RUSAGE_SELF)                 # before the (untimed) check
+    peak = usage.ru_maxrss / 1024
     if out:
         np.save(out, h)
     info = red.info
@@ -61,7 +62,6 @@ def child(options: dict, factorization: str, out: str | None, check: bool) -> di
         fc = np.array(CHECK_HZ)
         d = system.receptance(fc)[:, 0, 0]
         extra["direct_max_rel_error"] = float(np.max(np.abs(red.receptance(fc)[:, 0, 0] - d) / np.abs(d)))
-    usage = resource.getrusage(resource.RUSAGE_SELF)
     return dict(**extra, cpu_s=usage.ru_utime + usage.ru_stime, factorization=info["factorization"], dof=system.n_dofs, time_s=total, build_s=t_build,
                 factorization_s=info["factorization_time_s"], solve_s=info["solve_time_s"], order=info["order"],
                 estimate=info["estimate"], peak_mb=peak, load_before=load, load_after=os.getloadavg()[0])
