@@ -190,7 +190,7 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     ops = system_operators(system)
     steps, static_steps = int(steps), int(static_steps)
     gamma = 2 * np.pi * f_max
-    basis = Basis(n, ops, capacity=2 * steps * B.shape[1] * 4)
+    basis = Basis(n, ops, capacity=2 * steps * B.shape[1] * 4, order="F")
     w_grid = 2 * np.pi * log_frequencies(f_min, f_max, int(grid_points))
     res_idx = np.unique(np.round(np.linspace(0, w_grid.size - 1, int(residual_points))).astype(int))
     scale = 1.0 / np.sqrt(ops["K"].diagonal())

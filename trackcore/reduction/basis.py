@@ -99,16 +99,17 @@ class ReducedSystem(SecondOrderSystem):
 
 class Basis:
     """Growing M-orthonormal real basis V with the products P V (P = K, M, C, K_h) and
-    the projected matrices V^T P V kept up to date.  V and P V are stored by columns
-    (Fortran order): a new block is one contiguous stretch, and the memory of columns
-    not yet used is never touched."""
+    the projected matrices V^T P V kept up to date.  ``order`` "F" stores V and P V by
+    columns (a new block is one contiguous stretch, and the memory of columns not yet
+    used is never touched: for big models), "C" by rows."""
 
-    def __init__(self, n, operators: dict, capacity=64):
+    def __init__(self, n, operators: dict, capacity=64, order="C"):
         self.ops = operators                                   # name -> sparse (n, n)
         self.n = n
         self.r = 0
-        self.V = np.empty((n, capacity), order="F")
-        self.PV = {k: np.empty((n, capacity), order="F") for k in operators}
+        self.order = order
+        self.V = np.empty((n, capacity), order=order)
+        self.PV = {k: np.empty((n, capacity), order=order) for k in operators}
         self.red = {k: np.empty((capacity, capacity)) for k in operators}
 
     def _grow(self, need):
@@ -118,7 +119,7 @@ class Basis:
         new = max(need, 2 * cap)
 
         def g(a, square=False):
-            b = np.empty((a.shape[0] if not square else new, new), order="F")
+            b = np.empty((a.shape[0] if not square else new, new), order=self.order)
             if square:
                 b[:self.r, :self.r] = a[:self.r, :self.r]
             else:
