@@ -26,7 +26,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("track_ends",),
     ("models.two_dof", "models.fe2d", "models.fe3d"),
     ("models.ballast",),
-    ("reduction.basis",),
+    ("reduction.basis", "reduction.substructure"),
     ("reduction.krylov", "reduction.arnoldi", "reduction.cache"),
     ("reduction",),
     ("statespace",),

@@ -99,14 +99,17 @@ class ReducedSystem(SecondOrderSystem):
 
 class Basis:
     """Growing M-orthonormal real basis V with the products P V (P = K, M, C, K_h) and
-    the projected matrices V^T P V kept up to date."""
+    the projected matrices V^T P V kept up to date.  ``order`` "F" stores V and P V by
+    columns (a new block is one contiguous stretch, and the memory of columns not yet
+    used is never touched: for big models), "C" by rows."""
 
-    def __init__(self, n, operators: dict, capacity=64):
+    def __init__(self, n, operators: dict, capacity=64, order="C"):
         self.ops = operators                                   # name -> sparse (n, n)
         self.n = n
         self.r = 0
-        self.V = np.empty((n, capacity))
-        self.PV = {k: np.empty((n, capacity)) for k in operators}
+        self.order = order
+        self.V = np.empty((n, capacity), order=order)
+        self.PV = {k: np.empty((n, capacity), order=order) for k in operators}
         self.red = {k: np.empty((capacity, capacity)) for k in operators}
 
     def _grow(self, need):
@@ -116,7 +119,7 @@ class Basis:
         new = max(need, 2 * cap)
 
         def g(a, square=False):
-            b = np.empty((a.shape[0] if not square else new, new))
+            b = np.empty((a.shape[0] if not square else new, new), order=self.order)
             if square:
                 b[:self.r, :self.r] = a[:self.r, :self.r]
             else:
@@ -189,15 +192,23 @@ class Basis:
         """As :meth:`add`, by blocks (for many columns of a big model): block classical
         Gram-Schmidt against the basis, twice, then orthonormalisation of the block
         through the eigenvectors of its M-Gram matrix (directions with relative
-        eigenvalue <= drop_tolerance dropped), twice; return how many were appended."""
-        M = self.ops["M"]
-        X = self._unit_columns(vectors)
+        eigenvalue <= drop_tolerance dropped), twice; return how many were appended.
+        M X is formed once and carried through the combinations (M V is kept)."""
+        X = np.array(vectors, dtype=float).reshape(self.n, -1)
+        MX = np.asarray(self.ops["M"] @ X)
+        nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, MX), 0.0))
+        ok = np.isfinite(nrm0) & (nrm0 > 0)
+        if not ok.all():
+            X, MX = X[:, ok], MX[:, ok]
+        X /= nrm0[ok]                                          # in place: big temporaries are costly
+        MX /= nrm0[ok]
         r = self.r
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
         for _ in range(2):
             if r:
-                X = X - V @ (MV.T @ X)
-            MX = M @ X
+                c = MV.T @ X
+                X -= V @ c
+                MX -= MV @ c
             lam, q = np.linalg.eigh(0.5 * (X.T @ MX + MX.T @ X))
             keep = lam > drop_tolerance * max(1.0, lam.max()) if lam.size else lam > 0
             T = q[:, keep] / np.sqrt(lam[keep])
