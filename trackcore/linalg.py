@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 from threadpoolctl import ThreadpoolController
 
 from .parameters import NumericalError, ResourceError
@@ -65,20 +66,34 @@ def single_blas_thread(func):
 
 _DEPTH = [0]
 
-#: SuperLU column orderings accepted by :func:`sparse_lu`.
-ORDERINGS = ("MMD_AT_PLUS_A", "NATURAL")
+#: Orderings accepted by :func:`sparse_lu`: SuperLU's minimum degree or natural column
+#: order, or "RCM": the reverse Cuthill-McKee band order of the matrix, then natural order
+#: with threshold pivoting (the track models are long and thin: their band fills in least;
+#: measured in ``docs/table5.md``).
+ORDERINGS = ("MMD_AT_PLUS_A", "NATURAL", "RCM")
+#: Diagonal pivot threshold of the "RCM" ordering: a diagonal pivot is kept unless 10 x
+#: smaller than its column's largest entry (stable; keeps the band).
+RCM_PIVOT_THRESHOLD = 0.1
 
 
 def sparse_lu(matrix: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A",
-              pivot_threshold: float = 1.0) -> Callable[[np.ndarray], np.ndarray]:
+              pivot_threshold: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """Sparse LU of a (complex) symmetric matrix (SuperLU in symmetric mode: diagonal
-    pivots preferred unless ``pivot_threshold`` x the column's largest entry is larger).
+    pivots preferred unless ``pivot_threshold`` x the column's largest entry is larger;
+    default 1.0, or :data:`RCM_PIVOT_THRESHOLD` for ``ordering="RCM"``).
 
     Returns ``solve(rhs)`` for (n,) or (n, k) right-hand sides; a complex right-hand
     side is allowed for a real matrix (its real and imaginary parts are solved at once)."""
     if ordering not in ORDERINGS:
         raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
     a = sp.csc_matrix(matrix)
+    perm = None
+    if ordering == "RCM":
+        perm = reverse_cuthill_mckee(abs(a).tocsr(), symmetric_mode=True)
+        a = a[perm][:, perm].tocsc()
+        ordering = "NATURAL"
+        pivot_threshold = RCM_PIVOT_THRESHOLD if pivot_threshold is None else pivot_threshold
+    pivot_threshold = 1.0 if pivot_threshold is None else pivot_threshold
     try:
         lu = spla.splu(a, permc_spec=ordering,
                        options=dict(SymmetricMode=True, DiagPivotThresh=float(pivot_threshold)))
@@ -91,13 +106,21 @@ def sparse_lu(matrix: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A",
         raise ResourceError(f"sparse LU of a {a.shape[0]}-dof matrix ran out of memory") from None
     real = not np.iscomplexobj(a.data)
 
-    def solve(rhs):
-        rhs = np.asarray(rhs)
+    def solve_ordered(rhs):
         if real and np.iscomplexobj(rhs):
             shape = rhs.shape
             x = np.ascontiguousarray(rhs, dtype=complex).reshape(shape[0], -1)
             return np.ascontiguousarray(lu.solve(x.view(float))).view(complex).reshape(shape)
         return lu.solve(rhs)
+
+    def solve(rhs):
+        rhs = np.asarray(rhs)
+        if perm is None:
+            return solve_ordered(rhs)
+        y = solve_ordered(np.ascontiguousarray(rhs[perm]))
+        x = np.empty_like(y)
+        x[perm] = y
+        return x
 
     return solve
 

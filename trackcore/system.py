@@ -145,7 +145,7 @@ class SecondOrderSystem:
     @property
     def lu_ordering(self) -> str:
         """The :func:`~trackcore.linalg.sparse_lu` ordering for this system's matrices."""
-        return "NATURAL" if self.banded else "MMD_AT_PLUS_A"
+        return "NATURAL" if self.banded else "RCM"
 
     @property
     def is_viscous(self) -> bool:
