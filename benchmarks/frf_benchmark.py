@@ -13,7 +13,9 @@ system) and of the whole
 dofs (they are built once to count, which is cheap next to 400 solves).  "SuperLU s"
 is the same frequency response with the band solver switched off (every model through
 SuperLU), measured in the same run beside it, and "band" the half bandwidths after the
-reverse Cuthill-McKee ordering.
+reverse Cuthill-McKee ordering (of the nodal system, after the rail elements' interior
+dofs are condensed).  "whole s" is the frequency response without that condensation (one
+LU of the whole dynamic stiffness per frequency), measured beside it.
 """
 from __future__ import annotations
 
@@ -74,7 +76,7 @@ def main(argv=None) -> int:
     names = [n for n in (args.only or registry.model_names()) if n not in args.skip]
     print(f"FRF benchmark: {args.points} log-spaced frequencies 10-2000 Hz, best of {args.repeat}; "
           f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
-    head = (f"{'model':<24}{'dof':>8}{'band':>7}{'build s':>10}{'FRF s':>10}{'SuperLU s':>11}{'total s':>10}   "
+    head = (f"{'model':<24}{'dof':>8}{'band':>7}{'build s':>10}{'FRF s':>10}{'SuperLU s':>11}{'whole s':>9}{'total s':>10}   "
             f"{'paper':<8}{'paper dof':>10}{'paper s':>9}")
     print(head)
     print("-" * len(head))
@@ -94,6 +96,9 @@ def main(argv=None) -> int:
             t_build = best_of(args.repeat, lambda _: build())
             t_frf = best_of(args.repeat, lambda s: s.receptance(f), setup=build)   # fresh system each run
             t_superlu = _superlu_time(args.repeat, f, build)
+            t_whole = best_of(args.repeat, lambda s: s._receptance(f), setup=build)
+            condensed = system._condensation()
+            system = condensed.nodal if condensed is not None else system
             order = system._bandwidth_order()
             pattern = (abs(system.mass) + abs(system.stiffness) + abs(system.damping)).tocoo()
             inverse = np.empty_like(order)
@@ -101,8 +106,10 @@ def main(argv=None) -> int:
             band = BandSolver(inverse[pattern.row], inverse[pattern.col], dof)
             dof_s, band_s = f"{dof:>8}", f"{band.lower:>3}/{band.upper:<3}"
             build_s, frf_s, superlu_s = f"{t_build:>10.4f}", f"{t_frf:>10.4f}", f"{t_superlu:>11.4f}"
+            superlu_s += f"{t_whole:>9.4f}"
         else:
-            dof_s, band_s, build_s, frf_s, superlu_s = f"{'-':>8}", f"{'-':>7}", f"{'-':>10}", f"{'-':>10}", f"{'-':>11}"
+            dof_s, band_s, build_s, frf_s = f"{'-':>8}", f"{'-':>7}", f"{'-':>10}", f"{'-':>10}"
+            superlu_s = f"{'-':>11}{'-':>9}"
         t_total = best_of(args.repeat, lambda _: registry.receptance(name, params, f))
         print(f"{name:<24}{dof_s}{band_s}{build_s}{frf_s}{superlu_s}{t_total:>10.4f}   {paper_cols}")
     print("dof: size of the model's second-order system (fe2d: 2 per rail node + 1 per sleeper); "
