@@ -269,3 +269,18 @@ def test_export_refuses_semi_infinite_ends(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "frequency-domain only" in err[0], err
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("ends", ["semi_infinite", "semi_infinite_analytical"])
+@pytest.mark.parametrize("n_sleepers", [3, 9])
+@pytest.mark.parametrize("load_position", ["sleeper", "midspan"])
+def test_short_model_within_one_percent_of_the_infinite_track(ends, n_sleepers, load_position):
+    """Reference: the exact receptance of the infinite discretely supported Timoshenko rail
+    (analytical.discrete_receptance).  Model 2 with the default mesh and rail element (p2,
+    n = 8) on 3 or 9 sleepers with semi-infinite ends is within 1 % of it in magnitude on
+    the 400-point grid 10 Hz - 2 kHz, the pinned-pinned band included (measured: at most
+    0.12 %, at mid-span)."""
+    f = log_frequencies()
+    ref = np.ravel(registry.receptance("analytical_discrete", P, f, load_position=load_position))
+    h = registry.receptance("fe2d", P, f, n_sleepers=n_sleepers, ends=ends, load_position=load_position)[:, 0, 0]
+    assert np.max(np.abs(np.abs(h) / np.abs(ref) - 1)) < 0.01
