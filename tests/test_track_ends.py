@@ -282,5 +282,5 @@ def test_short_model_within_one_percent_of_the_infinite_track(ends, n_sleepers, 
     0.12 %, at mid-span)."""
     f = log_frequencies()
     ref = np.ravel(registry.receptance("analytical_discrete", P, f, load_position=load_position))
-    h = registry.receptance("fe2d", P, f, n_sleepers=n_sleepers, ends=ends, load_position=load_position)[:, 0, 0]
+    h = np.ravel(registry.receptance("fe2d", P, f, n_sleepers=n_sleepers, ends=ends, load_position=load_position))
     assert np.max(np.abs(np.abs(h) / np.abs(ref) - 1)) < 0.01
