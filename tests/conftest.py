@@ -8,6 +8,20 @@ from trackcore.parameters import TrackParameters
 from trackcore.system import log_frequencies
 
 
+@pytest.fixture(scope="session", autouse=True)
+def session_reduced_model_cache(tmp_path_factory):
+    """Every test of the session reads and writes reduced models in a fresh folder (unless
+    $TRACKCORE_CACHE is set): never the user's ~/.cache/trackcore, whose models may come
+    from another version of the code and differ from a fresh reduction within its
+    tolerance, so a comparison between a fresh and a cached reduction would test the
+    cache's history."""
+    import os
+
+    if not os.environ.get("TRACKCORE_CACHE"):
+        os.environ["TRACKCORE_CACHE"] = str(tmp_path_factory.mktemp("reduced-model-cache"))
+    yield
+
+
 @pytest.fixture
 def table1() -> TrackParameters:
     """The paper's Table 1 track (all defaults)."""
