@@ -281,8 +281,9 @@ class SecondOrderSystem:
         return self.output_matrix @ np.asarray(x).reshape(self.n_dofs, -1)
 
 
-#: Elements whose interior blocks agree to this relative difference share one condensation.
-_SAME_ELEMENT_RTOL = 1e-12
+#: Elements whose blocks (scaled by each matrix's largest entry) agree to this share one
+#: condensation (they are rounded to 11 digits to be grouped).
+_SAME_ELEMENT_RTOL = 1e-10
 
 
 @dataclass
@@ -345,7 +346,7 @@ class InteriorCondensation:
         key = np.concatenate(parts, axis=1)
         _, first, group = np.unique(np.round(key, 11), axis=0, return_index=True, return_inverse=True)
         group = group.ravel()
-        if np.max(np.abs(key - key[first][group])) > _SAME_ELEMENT_RTOL * 1e2:
+        if np.max(np.abs(key - key[first][group])) > _SAME_ELEMENT_RTOL:
             return None
         nodal_dofs = np.flatnonzero(~is_interior)
         new_index = np.full(n, -1, dtype=np.int64)
