@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from .linalg import BandSolver, single_blas_thread, sparse_lu
+from .linalg import RCM_PIVOT_THRESHOLD, BandSolver, single_blas_thread, sparse_lu
 from .parameters import NumericalError, ParameterError
 
 __all__ = ["SecondOrderSystem", "BoundaryStiffness", "log_frequencies", "BAND_SOLVER_MAX_HALF_BANDWIDTH"]
@@ -264,9 +264,9 @@ class SecondOrderSystem:
                 x = band.solve(values, rhs)
             else:
                 z = sp.csc_matrix((values, pattern.indices, pattern.indptr), shape=pattern.shape)
-                # threshold pivoting (diagonal kept unless 10x smaller than the column's largest
-                # entry): stable, and the RCM band is kept; measured 25-30 % faster than 1.0
-                x = sparse_lu(z, ordering="NATURAL", pivot_threshold=0.1)(rhs)
+                # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
+                # the band is kept; measured 25-30 % faster than partial pivoting
+                x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
             out[i] = L @ x
         return out
 

@@ -115,3 +115,17 @@ def run_abuse_sequence(args: list, timeout: float = 300.0):
     assert "UNEXPECTED" not in run.stdout and "failures 0" in run.stdout
     assert "rollback_identical 1" in run.stdout
     return run
+
+
+def unpack_fmu(path, folder: Path) -> tuple[Path, str, dict]:
+    """Unzip the native FMU at ``path`` into ``folder``: (its Linux binary, its
+    instantiation token / GUID, value reference by variable name)."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    with zipfile.ZipFile(path) as z:
+        z.extractall(folder)
+    (binary,) = Path(folder).glob("binaries/*/*.so")
+    md = read_model_description(str(path))
+    return binary, md.guid, {v.name: v.valueReference for v in md.modelVariables}

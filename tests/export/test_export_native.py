@@ -9,13 +9,12 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from export_helpers import run_abuse_sequence, zoh_reference
+from export_helpers import run_abuse_sequence, unpack_fmu, zoh_reference
 from trackcore.export.binaries import inspect_binary
 
 C_DIR = Path(__file__).resolve().parents[2] / "trackcore" / "export" / "c"
@@ -29,13 +28,9 @@ def _header_functions(version: int) -> set[str]:
 
 
 def _unpack(fmu, folder: Path) -> tuple[Path, str, dict]:
-    with zipfile.ZipFile(fmu.path) as z:
-        z.extractall(folder)
-    from fmpy import read_model_description
-
-    md = read_model_description(str(fmu.path))
-    binary = folder / "binaries" / PLATFORM[fmu.fmi_version] / f"{fmu.identifier}.so"
-    return binary, md.guid, {v.name: v.valueReference for v in md.modelVariables}
+    binary, token, vr = unpack_fmu(fmu.path, folder)
+    assert binary == folder / "binaries" / PLATFORM[fmu.fmi_version] / f"{fmu.identifier}.so"
+    return binary, token, vr
 
 
 @pytest.mark.parametrize("version", [2, 3])

@@ -22,7 +22,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import wheel_children as children
-from export_helpers import run_abuse_sequence
+from export_helpers import run_abuse_sequence, unpack_fmu
 from fmu_helpers import assert_fmutool_check_passes, run_in_child
 from native_session import NativeSession
 from trackcore.export.binaries import inspect_binary
@@ -194,27 +194,19 @@ def test_fmpy_validation_and_fmutool(wheel_fmus, version):
 
 
 def test_linux_binary_needs_libc_and_libm_only(wheel_fmus, tmp_path):
-    with zipfile.ZipFile(wheel_fmus("two_dof")) as z:
-        z.extractall(tmp_path)
-    (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
+    binary, _, _ = unpack_fmu(wheel_fmus("two_dof"), tmp_path)
     info = inspect_binary(binary)
     assert set(info.needed) <= {"libc.so.6", "libm.so.6"} and "libc.so.6" in info.needed, info.needed
 
 
 def test_c_host_without_python_gives_the_fmpy_response(wheel_fmus, hosts, tmp_path):
     """Reference: the same FMU through fmpy (the C host prints %.17g: bitwise equal)."""
-    from fmpy import read_model_description
-
     path = wheel_fmus("two_dof")
-    with zipfile.ZipFile(path) as z:
-        z.extractall(tmp_path)
-    (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
+    binary, guid, vr = unpack_fmu(path, tmp_path)
     host = hosts[2]
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     forces = W * (1 + 0.3 * np.sin(np.arange(40) / 3.0))
     lines = "".join(f"{1e-3!r} {float(f)!r}\n" for f in forces)
-    run = subprocess.run([str(host), str(binary), md.guid, str(vr["vehicle_force"]),
+    run = subprocess.run([str(host), str(binary), guid, str(vr["vehicle_force"]),
                           ",".join(str(vr[n]) for n in OUT), "run"], input=lines, capture_output=True, text=True,
                          env={}, timeout=60)
     assert run.returncode == 0, run.stderr
@@ -229,16 +221,9 @@ def test_c_host_survives_wrong_calls_two_instances_unfreed_states(wheel_fmus, ho
     """The C host's 'abuse' sequence (tests/fmu/native_host) on the wheel-on-track FMU:
     every status as expected (exit 0), rollback identical; under valgrind also no leak
     and no invalid memory access."""
-    from fmpy import read_model_description
-
-    path = wheel_fmus("two_dof")
-    with zipfile.ZipFile(path) as z:
-        z.extractall(tmp_path)
-    (binary,) = (tmp_path / "binaries" / "linux64").glob("*.so")
+    binary, guid, vr = unpack_fmu(wheel_fmus("two_dof"), tmp_path)
     host = hosts[2]
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    args = [str(host), str(binary), md.guid, str(vr["vehicle_force"]),
+    args = [str(host), str(binary), guid, str(vr["vehicle_force"]),
             f"{vr['contact_force']},{vr['wheel_displacement']}", "abuse", str(vr["wheel_mass"]), "600"]
     run = run_abuse_sequence(args)
     assert "checksum mismatch" in run.stderr

@@ -23,24 +23,33 @@ def run(s, u, h=H):
     return s.run(u, [h] * len(u), inputs=INPUTS, outputs=OUT)
 
 
+def _interrupted_run(path: str, name: str, bad_value: float, u, input_names, outputs) -> dict:
+    """The first half of the steps ``u``, one step with ``name`` = ``bad_value``, the input
+    restored, the second half; against an uninterrupted run with the good inputs."""
+    def go(s, rows):
+        return s.run(rows, [H] * len(rows), inputs=input_names, outputs=outputs)
+
+    with NativeSession(path, "reference") as ref:
+        ref.initialise()
+        y_ref = go(ref, u)
+    messages = []
+    half = len(u) // 2
+    with NativeSession(path, "faulty", messages) as s:
+        s.initialise()
+        y1 = go(s, u[:half])
+        before = s.get(outputs)
+        s.set({name: bad_value})
+        status = s.status_of(s.fmu.doStep, s.time, H)
+        after = s.get(outputs)
+        y2 = go(s, u[half:])
+    return dict(status=status, messages=messages, before=before, after=after,
+                y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
+
+
 def bad_input(path: str, name: str, bad_value: float) -> dict:
     """20 good steps, one step with ``name`` = ``bad_value``, the input restored, 20 good
     steps; against an uninterrupted run with the good inputs."""
-    u = inputs(40)
-    with NativeSession(path, "reference") as ref:
-        ref.initialise()
-        y_ref = run(ref, u)
-    messages = []
-    with NativeSession(path, "faulty", messages) as s:
-        s.initialise()
-        y1 = run(s, u[:20])
-        before = s.get(OUT)
-        s.set({name: bad_value})
-        status = s.status_of(s.fmu.doStep, s.time, H)
-        after = s.get(OUT)
-        y2 = run(s, u[20:])
-    return dict(status=status, messages=messages, before=before, after=after,
-                y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
+    return _interrupted_run(path, name, bad_value, inputs(40), INPUTS, OUT)
 
 
 def bad_step_sizes(path: str) -> dict:
@@ -147,21 +156,4 @@ def bad_input_wheelset(path: str, name: str, bad_value: float) -> dict:
     names = [f"vehicle_force{s}" for s in sides] + [f"irregularity{s}" for s in sides]
     out = [n + s for n in OUT for s in sides]
     u = np.column_stack([inputs(20)[:, :1], inputs(20, seed=4)[:, :1], inputs(20)[:, 1:], inputs(20, seed=4)[:, 1:]])
-
-    def go(s, rows):
-        return s.run(rows, [H] * len(rows), inputs=names, outputs=out)
-
-    with NativeSession(path, "reference") as ref:
-        ref.initialise()
-        y_ref = go(ref, u)
-    messages = []
-    with NativeSession(path, "faulty", messages) as s:
-        s.initialise()
-        y1 = go(s, u[:10])
-        before = s.get(out)
-        s.set({name: bad_value})
-        status = s.status_of(s.fmu.doStep, s.time, H)
-        after = s.get(out)
-        y2 = go(s, u[10:])
-    return dict(status=status, messages=messages, before=before, after=after,
-                y=np.vstack([y1, y2]).tolist(), y_ref=y_ref.tolist())
+    return _interrupted_run(path, name, bad_value, u, names, out)

@@ -44,13 +44,9 @@ class LazyFmus(Mapping):
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """The FMUs by name (:class:`LazyFmus`), built once per session when first used.
-    Unless $TRACKCORE_CACHE is set, the reduced-model cache (FE3DBallastTrack ships the
-    reduced model of its defaults, made at build time) is a fresh folder of the session,
-    so the build reduces it from scratch and nothing is written to ~/.cache."""
-    import os
-
-    if not os.environ.get("TRACKCORE_CACHE"):
-        os.environ["TRACKCORE_CACHE"] = str(tmp_path_factory.mktemp("reduced-model-cache"))
+    The reduced-model cache (FE3DBallastTrack ships the reduced model of its defaults,
+    made at build time) is the session's fresh folder (``session_reduced_model_cache`` in
+    tests/conftest.py), so the build reduces it from scratch."""
     return LazyFmus(tmp_path_factory.mktemp("fmus"))
 
 
