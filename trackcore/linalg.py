@@ -128,7 +128,8 @@ def sparse_lu(matrix: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A",
 class BandSolver:
     """Solves of n x n matrices with the sparsity pattern (``rows``, ``cols``) by LAPACK's
     band LU with partial pivoting (gbsv), the entries given in the pattern's order.
-    ``lower`` and ``upper`` are the pattern's half bandwidths."""
+    ``lower`` and ``upper`` are the pattern's half bandwidths.  The band storage and the
+    LAPACK routine of each dtype are kept between solves (one solver, one thread)."""
 
     def __init__(self, rows, cols, n: int):
         rows = np.asarray(rows, dtype=np.int64)
@@ -140,15 +141,42 @@ class BandSolver:
         # ``lower`` extra rows on top for the fill-in of the pivoting
         self._ldab = 2 * self.lower + self.upper + 1
         self._flat = cols * self._ldab + (self.lower + self.upper + rows - cols)
+        self._work = {}
+
+    def _storage(self, dtype):
+        if dtype not in self._work:
+            ab = np.zeros((self._ldab, self.n), dtype=dtype, order="F")
+            self._work[dtype] = (ab, ab.ravel(order="K"), sla.get_lapack_funcs("gbsv", (ab,)))
+        return self._work[dtype]
 
     def solve(self, values, rhs) -> np.ndarray:
         """x with A x = rhs, A the pattern's matrix with entries ``values``; rhs (n,) or (n, k)."""
         values = np.asarray(values)
         rhs = np.asarray(rhs)
         dtype = np.result_type(values, rhs, np.float64)
-        ab = np.zeros((self._ldab, self.n), dtype=dtype, order="F")
-        ab.ravel(order="K")[self._flat] = values
-        gbsv = sla.get_lapack_funcs("gbsv", (ab,))
+        ab, flat, gbsv = self._storage(dtype)
+        ab.fill(0)                     # gbsv overwrote the last matrix with its factors
+        flat[self._flat] = values
+        return self._solve(ab, gbsv, rhs, dtype)
+
+    def storage_index(self, labels, empty: int) -> np.ndarray:
+        """Index of the band storage: ``labels[j]`` at the place of pattern entry j,
+        ``empty`` everywhere else (for :meth:`solve_gathered`)."""
+        index = np.full(self._ldab * self.n, empty, dtype=np.intp)
+        index[self._flat] = labels
+        return index
+
+    def solve_gathered(self, table, index, rhs) -> np.ndarray:
+        """x with A x = rhs, A's band storage ``table[index]`` (``index`` from
+        :meth:`storage_index`, ``table[empty]`` = 0): the same as ``solve(table[labels], rhs)``."""
+        table = np.asarray(table)
+        rhs = np.asarray(rhs)
+        dtype = np.result_type(table, rhs, np.float64)
+        ab, flat, gbsv = self._storage(dtype)
+        np.take(table.astype(dtype, copy=False), index, out=flat, mode="clip")   # clip: unbuffered
+        return self._solve(ab, gbsv, rhs, dtype)
+
+    def _solve(self, ab, gbsv, rhs, dtype) -> np.ndarray:
         b = np.array(rhs.reshape(self.n, -1), dtype=dtype, order="F")   # a copy: gbsv overwrites it
         _, _, x, info = gbsv(self.lower, self.upper, ab, b, overwrite_ab=True, overwrite_b=True)
         if info > 0:

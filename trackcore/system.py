@@ -219,55 +219,102 @@ class SecondOrderSystem:
         """The frequency response by one LU per frequency; ``corrections`` (optional):
         (dof pairs (k, 2), column of each pair (k,), values (n_freq, n_columns)): Z gains
         values[i, column] at each pair at frequency index i (contributions summed)."""
+        n = self.n_dofs
         order = self._bandwidth_order()
-        M = self.mass[order][:, order].tocsc()
-        C = self.damping[order][:, order].tocsc()
-        K = self.stiffness[order][:, order].tocsc()
-        if self.hysteretic_stiffness is not None:
-            K = (K + 1j * self.hysteretic_stiffness[order][:, order]).tocsc()
-        B = self.input_matrix[order]
-        L = self.output_matrix[:, order]
-        # one sparsity pattern for every frequency: Z(w) is formed on its data array alone
-        bnd = self._boundary_pattern()[order][:, order]
-        pattern = (abs(K) + abs(M) + abs(C) + bnd).tocsc()
-        inverse = np.empty(self.n_dofs, dtype=np.int64)
-        inverse[order] = np.arange(self.n_dofs)
+        inverse = np.empty(n, dtype=np.int64)
+        inverse[order] = np.arange(n)
+        # every term of Z(w) on one sparsity pattern of the reordered matrix, its entries in
+        # column-major order: Z(w) is formed on that data array alone, frequencies in blocks
+        mats = [self.stiffness, self.hysteretic_stiffness, self.mass, self.damping]
+        coo = [None if a is None else a.tocoo() for a in mats]
+        coo = [None if a is None else (a.row[a.data != 0], a.col[a.data != 0], a.data[a.data != 0]) for a in coo]
+        terms = [(r, c) for r, c, _ in (a for a in coo if a is not None)]
+        for t in self.boundary:
+            d = np.asarray(t.dofs)
+            terms.append((np.repeat(d, d.size), np.tile(d, d.size)))
         if corrections is not None:
             pairs, column, extra = corrections
-            pr, pc = inverse[pairs[:, 0]], inverse[pairs[:, 1]]
-            pattern = (pattern + sp.csc_matrix((np.ones(pr.size), (pr, pc)), shape=pattern.shape)).tocsc()
-        pattern.sort_indices()
-        at = pattern.tocoo()                      # entries in the pattern's (column-major) data order
-        k, m, c = (np.asarray(a.tocsr()[at.row, at.col]).ravel() for a in (K, M, C))
-        # each boundary term's (k, k) block -> its places in the data array
-        where = sp.csr_matrix((np.arange(1, at.row.size + 1), (at.row, at.col)), shape=pattern.shape)
-        slots = []
+            terms.append((pairs[:, 0], pairs[:, 1]))
+        code = np.concatenate([inverse[c] * n + inverse[r] for r, c in terms])
+        pattern, place = np.unique(code, return_inverse=True)
+        place = np.split(place.ravel(), np.cumsum([r.size for r, _ in terms])[:-1])
+        size = pattern.size
+
+        def on_pattern(a):
+            return None if a is None else np.bincount(place.pop(0), weights=a[2], minlength=size)
+
+        k, kh, m, c = (on_pattern(a) for a in coo)
+        k = k.astype(complex) if kh is None else k + 1j * kh
+        c = np.zeros(size) if c is None else c
+        # Z(w) takes one value per distinct (k, m, c, boundary entry, correction columns) of an
+        # entry: a track's elements and supports repeat, so it has few of them.  Z(w) is formed
+        # on those and gathered into the solver's storage (the same arithmetic entry by entry).
+        signature = [k.real, k.imag, m, c]
+        z_b = []
         for t in self.boundary:
-            d = inverse[np.asarray(t.dofs)]
-            slots.append(np.asarray(where[np.repeat(d, d.size), np.tile(d, d.size)]).ravel() - 1)
-        z_b = [t.at(2 * np.pi * f).reshape(f.size, -1) for t in self.boundary]
+            z = t.at(2 * np.pi * f).reshape(f.size, -1)
+            z_b.append(np.concatenate([z, np.zeros((f.size, 1))], axis=1))    # last column: no entry
+            entry = np.full(size, z.shape[1])
+            entry[place.pop(0)] = np.arange(z.shape[1])
+            signature.append(entry)
         if corrections is not None:
-            scatter = sp.csr_matrix((np.ones(pr.size), (np.asarray(where[pr, pc]).ravel() - 1, column)),
-                                    shape=(at.row.size, extra.shape[1]))
+            at, column = place.pop(0), np.asarray(column)
+            o = np.argsort(at, kind="stable")
+            at, column = at[o], column[o]
+            rank = np.arange(at.size) - np.searchsorted(at, at)       # contributions to an entry, in given order
+            columns = np.full((size, rank.max() + 1), extra.shape[1])  # extra.shape[1]: no contribution
+            columns[at, rank] = column
+            signature += list(columns.T)
+            extra = np.concatenate([extra, np.zeros((f.size, 1))], axis=1)
+        signature = np.stack(signature, axis=1)
+        o = np.lexsort(signature.T[::-1])
+        new = np.ones(size, dtype=bool)
+        new[1:] = np.any(signature[o[1:]] != signature[o[:-1]], axis=1)
+        label = np.empty(size, dtype=np.intp)
+        label[o] = np.cumsum(new) - 1
+        first = o[new]
+        distinct = first.size
+        k, m, c = k[first], m[first], c[first]
+        entries = [e[first].astype(np.intp) for e in signature.T[4:4 + len(z_b)]]
+        contributions = [] if corrections is None else list(columns[first].T)
+        damped = bool(np.any(c))
+        B = self.input_matrix[order]
+        used = np.flatnonzero(np.any(self.output_matrix != 0, axis=0)[order])   # outputs read only these dofs
+        L = self.output_matrix[:, order][:, used]
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
         rhs = B.astype(complex)
-        band = BandSolver(at.row, at.col, self.n_dofs)
+        rows, cols = pattern % n, pattern // n
+        band = BandSolver(rows, cols, n)
         narrow = max(band.lower, band.upper) <= BAND_SOLVER_MAX_HALF_BANDWIDTH
-        for i, fi in enumerate(f):
-            w = 2 * np.pi * fi
-            values = k - w**2 * m + 1j * w * c
-            for slot, z in zip(slots, z_b):
-                values[slot] += z[i]
-            if corrections is not None:
-                values += scatter @ extra[i]
-            if narrow:
-                x = band.solve(values, rhs)
-            else:
-                z = sp.csc_matrix((values, pattern.indices, pattern.indptr), shape=pattern.shape)
-                # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
-                # the band is kept; measured 25-30 % faster than partial pivoting
-                x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
-            out[i] = L @ x
+        if narrow:
+            index = band.storage_index(label, empty=distinct)
+        else:
+            indptr = np.searchsorted(cols, np.arange(n + 1))
+        block = max(1, 2**16 // distinct)                   # frequencies per block: ~1 MB of values
+        for start in range(0, f.size, block):
+            w = 2 * np.pi * f[start:start + block]
+            table = np.zeros((w.size, distinct + 1), dtype=complex)    # last column: zero (no entry)
+            values = table[:, :distinct]
+            values[:] = k - (w**2)[:, None] * m
+            if damped:
+                values += (1j * w)[:, None] * c
+            for z, entry in zip(z_b, entries):
+                values += z[start:start + block][:, entry]
+            if contributions:                                # summed first, then added (as a matrix product)
+                x = extra[start:start + block]
+                correction = x[:, contributions[0]]
+                for j in contributions[1:]:
+                    correction += x[:, j]
+                values += correction
+            for i, row in enumerate(table, start):
+                if narrow:
+                    x = band.solve_gathered(row, index, rhs)
+                else:
+                    z = sp.csc_matrix((row[label], rows, indptr), shape=(n, n))
+                    # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
+                    # the band is kept; measured 25-30 % faster than partial pivoting
+                    x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
+                out[i] = L @ x[used]
         return out
 
     @single_blas_thread
