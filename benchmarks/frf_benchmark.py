@@ -16,10 +16,16 @@ SuperLU), measured in the same run beside it, and "band" the half bandwidths aft
 reverse Cuthill-McKee ordering (of the nodal system, after the rail elements' interior
 dofs are condensed).  "whole s" is the frequency response without that condensation (one
 LU of the whole dynamic stiffness per frequency), measured beside it.
+
+After the table, Model 2 side by side (when fe2d is run): the default p2 rail with its
+element interiors condensed, the same system solved whole, and the IIE rail (no interior
+dofs), interleaved run by run on freshly built systems, median and best of
+``max(--repeat, 5)`` runs, with the ratio to the IIE and the load average before and after.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import re
 import time
@@ -57,6 +63,35 @@ def _superlu_time(repeat: int, f, build) -> float:
         track_system.BAND_SOLVER_MAX_HALF_BANDWIDTH = limit
 
 
+def model2_side_by_side(repeat: int, f, params) -> None:
+    """Model 2's 400-frequency receptance: p2 condensed, p2 whole and the IIE, runs interleaved."""
+    variants = [("p2, interiors condensed (default)", {}, lambda s: s.receptance(f)),
+                ("p2, whole system", {}, lambda s: s._receptance(f)),
+                ("iie (no interior dofs)", {"rail_element": "iie"}, lambda s: s.receptance(f))]
+    times = {name: [] for name, _, _ in variants}
+    load_before = os.getloadavg()
+    for _ in range(repeat):
+        for name, options, run in variants:
+            system = registry.build_system("fe2d", params, **options)
+            t0 = time.perf_counter()
+            run(system)
+            times[name].append(time.perf_counter() - t0)
+    load_after = os.getloadavg()
+    iie = float(np.median(times[variants[-1][0]]))
+    print(f"\nModel 2 (fe2d defaults) side by side, {len(f)} frequencies, {repeat} interleaved runs on fresh systems:")
+    head = f"{'rail element, solve':<36}{'dof':>6}{'nodal':>7}{'median s':>10}{'best s':>9}{'/ iie':>7}"
+    print(head)
+    print("-" * len(head))
+    for name, options, _ in variants:
+        system = registry.build_system("fe2d", params, **options)
+        condensed = system._condensation() if "whole" not in name else None
+        nodal = condensed.nodal.n_dofs if condensed is not None else system.n_dofs
+        median = float(np.median(times[name]))
+        print(f"{name:<36}{system.n_dofs:>6}{nodal:>7}{median:>10.4f}{min(times[name]):>9.4f}{median / iie:>7.2f}")
+    print("load average (1, 5, 15 min) before: {:.2f} {:.2f} {:.2f}, after: {:.2f} {:.2f} {:.2f} "
+          "({} cores)".format(*load_before, *load_after, os.cpu_count()))
+
+
 def paper_model(title: str) -> int | None:
     m = re.match(r"Model (\d+)\b", title)
     return int(m.group(1)) if m else None
@@ -75,7 +110,8 @@ def main(argv=None) -> int:
     f = log_frequencies(10.0, 2000.0, args.points)
     names = [n for n in (args.only or registry.model_names()) if n not in args.skip]
     print(f"FRF benchmark: {args.points} log-spaced frequencies 10-2000 Hz, best of {args.repeat}; "
-          f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
+          f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}; "
+          "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     head = (f"{'model':<24}{'dof':>8}{'band':>7}{'build s':>10}{'FRF s':>10}{'SuperLU s':>11}{'whole s':>9}{'total s':>10}   "
             f"{'paper':<8}{'paper dof':>10}{'paper s':>9}")
     print(head)
@@ -114,6 +150,8 @@ def main(argv=None) -> int:
         print(f"{name:<24}{dof_s}{band_s}{build_s}{frf_s}{superlu_s}{t_total:>10.4f}   {paper_cols}")
     print("dof: size of the model's second-order system (fe2d: 2 per rail node + 1 per sleeper); "
           "the paper does not say how it counts its degrees of freedom. Times vary with machine load.")
+    if "fe2d" in names:
+        model2_side_by_side(max(args.repeat, 5), f, params)
     return 0
 
 

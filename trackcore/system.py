@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
 from .linalg import RCM_PIVOT_THRESHOLD, BandSolver, single_blas_thread, sparse_lu
 from .parameters import NumericalError, ParameterError
@@ -38,6 +38,19 @@ def log_frequencies(f_min: float = 10.0, f_max: float = 2000.0, points: int = 40
     if int(points) != points or points < 2:
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     return np.geomspace(f_min, f_max, int(points))
+
+
+#: Patterns up to this many entries have Z(w) formed on their distinct entries only (a sort
+#: of the entries once); larger ones (Model 5's) entry by entry, where the sparse LU dominates.
+_DISTINCT_ENTRIES_MAX_PATTERN = 2**18
+
+
+def _half_bandwidth(pattern: sp.spmatrix, order: np.ndarray) -> int:
+    """The larger half bandwidth of ``pattern`` with its dofs in ``order``."""
+    at = pattern.tocoo()
+    place = np.empty_like(order)
+    place[order] = np.arange(order.size)
+    return int(np.max(np.abs(place[at.row] - place[at.col]), initial=0))
 
 
 def _sparse(a, n):
@@ -187,7 +200,14 @@ class SecondOrderSystem:
             return np.arange(self.n_dofs)
         if "_rcm" not in self.__dict__:
             pattern = (abs(self.mass) + abs(self.stiffness) + abs(self.damping) + self._boundary_pattern()).tocsr()
-            self.__dict__["_rcm"] = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+            order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+            # scipy starts its search at a dof of least degree, which may lie inside the track (a
+            # sleeper next to the end): search again, backwards, from the dof it reached last (an
+            # end: a peripheral dof), and keep the narrower band
+            again = breadth_first_order(pattern, order[0], directed=False, return_predecessors=False)[::-1]
+            if again.size == order.size and _half_bandwidth(pattern, again) < _half_bandwidth(pattern, order):
+                order = again
+            self.__dict__["_rcm"] = order
         return self.__dict__["_rcm"]
 
     # ------------------------------------------------------------------ responses
@@ -196,7 +216,8 @@ class SecondOrderSystem:
         """Receptance matrix H [m/N], shape (n_freq, n_outputs, n_inputs), at
         ``frequencies_hz`` [Hz] (>= 0), by one LU per frequency.
 
-        The dofs are put in reverse Cuthill-McKee order first (unless ``banded``), so
+        The dofs are put in reverse Cuthill-McKee order first (unless ``banded``; the
+        narrower of scipy's and a breadth-first order from the track's end), so
         each factorisation of the banded track matrix is cheap and fills in little; a
         half bandwidth up to :data:`BAND_SOLVER_MAX_HALF_BANDWIDTH` is solved by LAPACK's
         band LU, a wider one by SuperLU."""
@@ -262,20 +283,23 @@ class SecondOrderSystem:
             o = np.argsort(at, kind="stable")
             at, column = at[o], column[o]
             rank = np.arange(at.size) - np.searchsorted(at, at)       # contributions to an entry, in given order
-            columns = np.full((size, rank.max() + 1), extra.shape[1])  # extra.shape[1]: no contribution
+            columns = np.full((size, rank.max(initial=-1) + 1), extra.shape[1])  # extra.shape[1]: no contribution
             columns[at, rank] = column
             signature += list(columns.T)
             extra = np.concatenate([extra, np.zeros((f.size, 1))], axis=1)
-        signature = np.stack(signature, axis=1)
-        o = np.lexsort(signature.T[::-1])
-        new = np.ones(size, dtype=bool)
-        new[1:] = np.any(signature[o[1:]] != signature[o[:-1]], axis=1)
-        label = np.empty(size, dtype=np.intp)
-        label[o] = np.cumsum(new) - 1
-        first = o[new]
+        if size <= _DISTINCT_ENTRIES_MAX_PATTERN:
+            keys = np.stack(signature, axis=1)
+            o = np.lexsort(keys.T[::-1])
+            new = np.ones(size, dtype=bool)
+            new[1:] = np.any(keys[o[1:]] != keys[o[:-1]], axis=1)
+            label = np.empty(size, dtype=np.intp)
+            label[o] = np.cumsum(new) - 1
+            first = o[new]
+        else:                                   # a large model: the sort would cost more than it saves
+            label = first = np.arange(size)
         distinct = first.size
         k, m, c = k[first], m[first], c[first]
-        entries = [e[first].astype(np.intp) for e in signature.T[4:4 + len(z_b)]]
+        entries = [e[first] for e in signature[4:4 + len(z_b)]]
         contributions = [] if corrections is None else list(columns[first].T)
         damped = bool(np.any(c))
         B = self.input_matrix[order]
@@ -290,31 +314,28 @@ class SecondOrderSystem:
             index = band.storage_index(label, empty=distinct)
         else:
             indptr = np.searchsorted(cols, np.arange(n + 1))
-        block = max(1, 2**16 // distinct)                   # frequencies per block: ~1 MB of values
-        for start in range(0, f.size, block):
-            w = 2 * np.pi * f[start:start + block]
-            table = np.zeros((w.size, distinct + 1), dtype=complex)    # last column: zero (no entry)
-            values = table[:, :distinct]
-            values[:] = k - (w**2)[:, None] * m
+        table = np.zeros(distinct + 1, dtype=complex)          # last entry: zero (no entry)
+        values = table[:distinct]
+        for i, fi in enumerate(f):
+            w = 2 * np.pi * fi
+            np.subtract(k, w**2 * m, out=values)
             if damped:
-                values += (1j * w)[:, None] * c
+                values += 1j * w * c
             for z, entry in zip(z_b, entries):
-                values += z[start:start + block][:, entry]
+                values += z[i, entry]
             if contributions:                                # summed first, then added (as a matrix product)
-                x = extra[start:start + block]
-                correction = x[:, contributions[0]]
+                correction = extra[i, contributions[0]]
                 for j in contributions[1:]:
-                    correction += x[:, j]
+                    correction += extra[i, j]
                 values += correction
-            for i, row in enumerate(table, start):
-                if narrow:
-                    x = band.solve_gathered(row, index, rhs)
-                else:
-                    z = sp.csc_matrix((row[label], rows, indptr), shape=(n, n))
-                    # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
-                    # the band is kept; measured 25-30 % faster than partial pivoting
-                    x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
-                out[i] = L @ x[used]
+            if narrow:
+                x = band.solve_gathered(table, index, rhs)
+            else:
+                z = sp.csc_matrix((table[label], rows, indptr), shape=(n, n))
+                # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
+                # the band is kept; measured 25-30 % faster than partial pivoting
+                x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
+            out[i] = L @ x[used]
         return out
 
     @single_blas_thread
@@ -370,20 +391,25 @@ class InteriorCondensation:
         row_element, col = rows.row // p, rows.col
         if np.any(is_interior[col] & (element_of[col] != row_element)):
             return None                                  # interiors coupled across elements
-        pairs = np.unique(np.stack([row_element[~is_interior[col]], col[~is_interior[col]]], axis=1), axis=0)
+        code = np.unique(row_element[~is_interior[col]] * n + col[~is_interior[col]])   # (element, dof), sorted
+        pairs = np.stack([code // n, code % n], axis=1)
         counts = np.bincount(pairs[:, 0], minlength=n_el)
         if counts.min() != counts.max() or counts[0] == 0:
             return None
         boundary = pairs[:, 1].reshape(n_el, counts[0])  # sorted per element
         nb = boundary.shape[1]
 
-        def gather(a, r, c, shape):
-            return np.asarray(a[r.ravel(), c.ravel()]).reshape(shape)
-
         ii_r, ii_c = np.broadcast_arrays(el[:, :, None], el[:, None, :])
         ib_r, ib_c = np.broadcast_arrays(el[:, :, None], boundary[:, None, :])
-        blocks = {name: (gather(a, ii_r, ii_c, (n_el, p, p)), gather(a, ib_r, ib_c, (n_el, p, nb)),
-                         gather(a, ib_c, ib_r, (n_el, p, nb)).transpose(0, 2, 1)) for name, a in mats.items()}
+        at_r = np.concatenate([ii_r.ravel(), ib_r.ravel(), ib_c.ravel()])
+        at_c = np.concatenate([ii_c.ravel(), ib_c.ravel(), ib_r.ravel()])
+        ends = np.cumsum([ii_r.size, ib_r.size])
+
+        def gather(a):             # the interior, interior-boundary and boundary-interior blocks
+            ii, ib, bi = np.split(np.asarray(a[at_r, at_c]).ravel(), ends)
+            return ii.reshape(n_el, p, p), ib.reshape(n_el, p, nb), bi.reshape(n_el, p, nb).transpose(0, 2, 1)
+
+        blocks = {name: gather(a) for name, a in mats.items()}
         # identical elements: the same blocks to round-off (scaled by each matrix's largest entry)
         parts = []
         for name in mats:
@@ -391,7 +417,11 @@ class InteriorCondensation:
             scale = np.max(np.abs(stack)) or 1.0
             parts.append(stack / scale)
         key = np.concatenate(parts, axis=1)
-        _, first, group = np.unique(np.round(key, 11), axis=0, return_index=True, return_inverse=True)
+        rounded = np.round(key, 11)
+        if np.all(rounded == rounded[0]):               # a uniform mesh: one kind (np.unique's answer, faster)
+            first, group = np.zeros(1, dtype=np.intp), np.zeros(n_el, dtype=np.intp)
+        else:
+            _, first, group = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
         group = group.ravel()
         if np.max(np.abs(key - key[first][group])) > _SAME_ELEMENT_RTOL:
             return None
@@ -403,8 +433,11 @@ class InteriorCondensation:
         boundary_terms = tuple(replace(t, dofs=tuple(int(d) for d in new_index[np.asarray(t.dofs)]))
                                for t in system.boundary)
 
-        def sub(a):
-            return a[nodal_dofs][:, nodal_dofs]
+        def sub(a):                # the nodal rows and columns (entries copied, renumbered)
+            a = a.tocoo()
+            keep = ~is_interior[a.row] & ~is_interior[a.col]
+            shape = (nodal_dofs.size, nodal_dofs.size)
+            return sp.csr_matrix((a.data[keep], (new_index[a.row[keep]], new_index[a.col[keep]])), shape=shape)
 
         nodal = SecondOrderSystem(
             mass=sub(mats["m"]), damping=sub(mats["c"]), stiffness=sub(mats["k"]),
