@@ -92,3 +92,31 @@ def test_condensation_carries_the_semi_infinite_ends(ends):
     condensation = system._condensation()
     assert condensation is not None and len(condensation.nodal.boundary) == 1
     assert _driving_point_error(system) < 1e-11
+
+
+@pytest.mark.parametrize("options", [dict(ends="semi_infinite"), dict(ends="absorbing", load_position="midspan", n_sleepers=9),
+                                     dict(rail_element="iie")])
+def test_receptance_equals_a_dense_solve_of_the_dynamic_stiffness(options):
+    """Reference: numpy.linalg.solve of the dense Z(omega) that ``dynamic_stiffness`` assembles
+    (sparse sums of K, K_h, C, M and the boundary terms, no reordering, no condensation, no
+    band storage): the receptance's forming of Z(omega) on its distinct entries, its band
+    order and its condensation give the same H to round-off."""
+    system = registry.build_system("fe2d", TrackParameters(), **{"n_sleepers": 5, **options})
+    f = log_frequencies(10.0, 3000.0, 7)
+    ref = np.stack([system.output_matrix @ np.linalg.solve(system.dynamic_stiffness(2 * np.pi * fi).toarray(),
+                                                           system.input_matrix) for fi in f])
+    np.testing.assert_allclose(system.receptance(f), ref, rtol=1e-10, atol=0)
+
+
+def test_band_order_of_model2_is_the_narrow_one():
+    """Each rail node's w couples to 6 other dofs (its theta, both neighbours' w and theta, its
+    sleeper), so no order has a half bandwidth below 3; the order found (breadth first from
+    the track's end) reaches 4 on the condensed default Model 2, where scipy's reverse
+    Cuthill-McKee, started at a sleeper next to the end, gave 6."""
+    nodal = registry.build_system("fe2d", TrackParameters())._condensation().nodal
+    order = nodal._bandwidth_order()
+    pattern = (abs(nodal.mass) + abs(nodal.stiffness) + abs(nodal.damping)).tocoo()
+    place = np.empty_like(order)
+    place[order] = np.arange(order.size)
+    assert np.array_equal(np.sort(order), np.arange(nodal.n_dofs))
+    assert np.max(np.abs(place[pattern.row] - place[pattern.col])) <= 4

@@ -46,3 +46,23 @@ def test_singular_band_matrix_is_refused():
     rows, cols = np.nonzero(banded_matrix(10, 1, 1, dtype=float))
     with pytest.raises(NumericalError, match="singular"):
         BandSolver(rows, cols, 10).solve(a[rows, cols], np.ones(10))
+
+
+def test_gathered_band_solve_equals_dense_solve():
+    """A band matrix given as a table of its distinct entries and an index into the band
+    storage (``BandSolver.solve_gathered``) against numpy.linalg.solve of the same matrix,
+    solved twice in a row (the storage kept between solves holds the last factors)."""
+    n, lower, upper = 30, 2, 3
+    rng = np.random.default_rng(2)
+    table = np.concatenate([rng.standard_normal(6) + 1j * rng.standard_normal(6), [10.0 + 1.0j, 0.0]])
+    rows, cols = np.nonzero(banded_matrix(n, lower, upper))
+    labels = np.where(rows == cols, 6, rng.integers(0, 6, rows.size))     # a strong diagonal: entry 6
+    a = np.zeros((n, n), dtype=complex)
+    a[rows, cols] = table[labels]
+    solver = BandSolver(rows, cols, n)
+    index = solver.storage_index(labels, empty=7)                         # table[7] = 0
+    rhs = rng.standard_normal((n, 2))
+    for _ in range(2):
+        x = solver.solve_gathered(table, index, rhs)
+        np.testing.assert_allclose(x, np.linalg.solve(a, rhs), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(solver.solve(a[rows, cols], rhs), x, rtol=1e-12)
