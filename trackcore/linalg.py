@@ -146,7 +146,9 @@ class BandSolver:
     def _storage(self, dtype):
         if dtype not in self._work:
             ab = np.zeros((self._ldab, self.n), dtype=dtype, order="F")
-            self._work[dtype] = (ab, ab.ravel(order="K"), sla.get_lapack_funcs("gbsv", (ab,)))
+            flat = ab.reshape(-1, order="F")                 # a view: writes go into ab
+            assert np.shares_memory(flat, ab)
+            self._work[dtype] = (ab, flat, sla.get_lapack_funcs("gbsv", (ab,)))
         return self._work[dtype]
 
     def solve(self, values, rhs) -> np.ndarray:
