@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
 from .linalg import RCM_PIVOT_THRESHOLD, BandSolver, single_blas_thread, sparse_lu
 from .parameters import NumericalError, ParameterError
@@ -38,6 +38,19 @@ def log_frequencies(f_min: float = 10.0, f_max: float = 2000.0, points: int = 40
     if int(points) != points or points < 2:
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     return np.geomspace(f_min, f_max, int(points))
+
+
+#: Patterns up to this many entries have Z(w) formed on their distinct entries only (a sort
+#: of the entries once); larger ones (Model 5's) entry by entry, where the sparse LU dominates.
+_DISTINCT_ENTRIES_MAX_PATTERN = 2**18
+
+
+def _half_bandwidth(pattern: sp.spmatrix, order: np.ndarray) -> int:
+    """The larger half bandwidth of ``pattern`` with its dofs in ``order``."""
+    at = pattern.tocoo()
+    place = np.empty_like(order)
+    place[order] = np.arange(order.size)
+    return int(np.max(np.abs(place[at.row] - place[at.col]), initial=0))
 
 
 def _sparse(a, n):
@@ -187,7 +200,14 @@ class SecondOrderSystem:
             return np.arange(self.n_dofs)
         if "_rcm" not in self.__dict__:
             pattern = (abs(self.mass) + abs(self.stiffness) + abs(self.damping) + self._boundary_pattern()).tocsr()
-            self.__dict__["_rcm"] = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+            order = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+            # scipy starts its search at a dof of least degree, which may lie inside the track (a
+            # sleeper next to the end): search again, backwards, from the dof it reached last (an
+            # end: a peripheral dof), and keep the narrower band
+            again = breadth_first_order(pattern, order[0], directed=False, return_predecessors=False)[::-1]
+            if again.size == order.size and _half_bandwidth(pattern, again) < _half_bandwidth(pattern, order):
+                order = again
+            self.__dict__["_rcm"] = order
         return self.__dict__["_rcm"]
 
     # ------------------------------------------------------------------ responses
@@ -196,7 +216,8 @@ class SecondOrderSystem:
         """Receptance matrix H [m/N], shape (n_freq, n_outputs, n_inputs), at
         ``frequencies_hz`` [Hz] (>= 0), by one LU per frequency.
 
-        The dofs are put in reverse Cuthill-McKee order first (unless ``banded``), so
+        The dofs are put in reverse Cuthill-McKee order first (unless ``banded``; the
+        narrower of scipy's and a breadth-first order from the track's end), so
         each factorisation of the banded track matrix is cheap and fills in little; a
         half bandwidth up to :data:`BAND_SOLVER_MAX_HALF_BANDWIDTH` is solved by LAPACK's
         band LU, a wider one by SuperLU."""
@@ -219,55 +240,102 @@ class SecondOrderSystem:
         """The frequency response by one LU per frequency; ``corrections`` (optional):
         (dof pairs (k, 2), column of each pair (k,), values (n_freq, n_columns)): Z gains
         values[i, column] at each pair at frequency index i (contributions summed)."""
+        n = self.n_dofs
         order = self._bandwidth_order()
-        M = self.mass[order][:, order].tocsc()
-        C = self.damping[order][:, order].tocsc()
-        K = self.stiffness[order][:, order].tocsc()
-        if self.hysteretic_stiffness is not None:
-            K = (K + 1j * self.hysteretic_stiffness[order][:, order]).tocsc()
-        B = self.input_matrix[order]
-        L = self.output_matrix[:, order]
-        # one sparsity pattern for every frequency: Z(w) is formed on its data array alone
-        bnd = self._boundary_pattern()[order][:, order]
-        pattern = (abs(K) + abs(M) + abs(C) + bnd).tocsc()
-        inverse = np.empty(self.n_dofs, dtype=np.int64)
-        inverse[order] = np.arange(self.n_dofs)
+        inverse = np.empty(n, dtype=np.int64)
+        inverse[order] = np.arange(n)
+        # every term of Z(w) on one sparsity pattern of the reordered matrix, its entries in
+        # column-major order: Z(w) is formed on that data array alone, frequencies in blocks
+        mats = [self.stiffness, self.hysteretic_stiffness, self.mass, self.damping]
+        coo = [None if a is None else a.tocoo() for a in mats]
+        coo = [None if a is None else (a.row[a.data != 0], a.col[a.data != 0], a.data[a.data != 0]) for a in coo]
+        terms = [(r, c) for r, c, _ in (a for a in coo if a is not None)]
+        for t in self.boundary:
+            d = np.asarray(t.dofs)
+            terms.append((np.repeat(d, d.size), np.tile(d, d.size)))
         if corrections is not None:
             pairs, column, extra = corrections
-            pr, pc = inverse[pairs[:, 0]], inverse[pairs[:, 1]]
-            pattern = (pattern + sp.csc_matrix((np.ones(pr.size), (pr, pc)), shape=pattern.shape)).tocsc()
-        pattern.sort_indices()
-        at = pattern.tocoo()                      # entries in the pattern's (column-major) data order
-        k, m, c = (np.asarray(a.tocsr()[at.row, at.col]).ravel() for a in (K, M, C))
-        # each boundary term's (k, k) block -> its places in the data array
-        where = sp.csr_matrix((np.arange(1, at.row.size + 1), (at.row, at.col)), shape=pattern.shape)
-        slots = []
+            terms.append((pairs[:, 0], pairs[:, 1]))
+        code = np.concatenate([inverse[c] * n + inverse[r] for r, c in terms])
+        pattern, place = np.unique(code, return_inverse=True)
+        place = np.split(place.ravel(), np.cumsum([r.size for r, _ in terms])[:-1])
+        size = pattern.size
+
+        def on_pattern(a):
+            return None if a is None else np.bincount(place.pop(0), weights=a[2], minlength=size)
+
+        k, kh, m, c = (on_pattern(a) for a in coo)
+        k = k.astype(complex) if kh is None else k + 1j * kh
+        c = np.zeros(size) if c is None else c
+        # Z(w) takes one value per distinct (k, m, c, boundary entry, correction columns) of an
+        # entry: a track's elements and supports repeat, so it has few of them.  Z(w) is formed
+        # on those and gathered into the solver's storage (the same arithmetic entry by entry).
+        signature = [k.real, k.imag, m, c]
+        z_b = []
         for t in self.boundary:
-            d = inverse[np.asarray(t.dofs)]
-            slots.append(np.asarray(where[np.repeat(d, d.size), np.tile(d, d.size)]).ravel() - 1)
-        z_b = [t.at(2 * np.pi * f).reshape(f.size, -1) for t in self.boundary]
+            z = t.at(2 * np.pi * f).reshape(f.size, -1)
+            z_b.append(np.concatenate([z, np.zeros((f.size, 1))], axis=1))    # last column: no entry
+            entry = np.full(size, z.shape[1])
+            entry[place.pop(0)] = np.arange(z.shape[1])
+            signature.append(entry)
         if corrections is not None:
-            scatter = sp.csr_matrix((np.ones(pr.size), (np.asarray(where[pr, pc]).ravel() - 1, column)),
-                                    shape=(at.row.size, extra.shape[1]))
+            at, column = place.pop(0), np.asarray(column)
+            o = np.argsort(at, kind="stable")
+            at, column = at[o], column[o]
+            rank = np.arange(at.size) - np.searchsorted(at, at)       # contributions to an entry, in given order
+            columns = np.full((size, rank.max(initial=-1) + 1), extra.shape[1])  # extra.shape[1]: no contribution
+            columns[at, rank] = column
+            signature += list(columns.T)
+            extra = np.concatenate([extra, np.zeros((f.size, 1))], axis=1)
+        if size <= _DISTINCT_ENTRIES_MAX_PATTERN:
+            keys = np.stack(signature, axis=1)
+            o = np.lexsort(keys.T[::-1])
+            new = np.ones(size, dtype=bool)
+            new[1:] = np.any(keys[o[1:]] != keys[o[:-1]], axis=1)
+            label = np.empty(size, dtype=np.intp)
+            label[o] = np.cumsum(new) - 1
+            first = o[new]
+        else:                                   # a large model: the sort would cost more than it saves
+            label = first = np.arange(size)
+        distinct = first.size
+        k, m, c = k[first], m[first], c[first]
+        entries = [e[first] for e in signature[4:4 + len(z_b)]]
+        contributions = [] if corrections is None else list(columns[first].T)
+        damped = bool(np.any(c))
+        B = self.input_matrix[order]
+        used = np.flatnonzero(np.any(self.output_matrix != 0, axis=0)[order])   # outputs read only these dofs
+        L = self.output_matrix[:, order][:, used]
         out = np.empty((f.size, L.shape[0], B.shape[1]), dtype=complex)
         rhs = B.astype(complex)
-        band = BandSolver(at.row, at.col, self.n_dofs)
+        rows, cols = pattern % n, pattern // n
+        band = BandSolver(rows, cols, n)
         narrow = max(band.lower, band.upper) <= BAND_SOLVER_MAX_HALF_BANDWIDTH
+        if narrow:
+            index = band.storage_index(label, empty=distinct)
+        else:
+            indptr = np.searchsorted(cols, np.arange(n + 1))
+        table = np.zeros(distinct + 1, dtype=complex)          # last entry: zero (no entry)
+        values = table[:distinct]
         for i, fi in enumerate(f):
             w = 2 * np.pi * fi
-            values = k - w**2 * m + 1j * w * c
-            for slot, z in zip(slots, z_b):
-                values[slot] += z[i]
-            if corrections is not None:
-                values += scatter @ extra[i]
+            np.subtract(k, w**2 * m, out=values)
+            if damped:
+                values += 1j * w * c
+            for z, entry in zip(z_b, entries):
+                values += z[i, entry]
+            if contributions:                                # summed first, then added (as a matrix product)
+                correction = extra[i, contributions[0]]
+                for j in contributions[1:]:
+                    correction += extra[i, j]
+                values += correction
             if narrow:
-                x = band.solve(values, rhs)
+                x = band.solve_gathered(table, index, rhs)
             else:
-                z = sp.csc_matrix((values, pattern.indices, pattern.indptr), shape=pattern.shape)
+                z = sp.csc_matrix((table[label], rows, indptr), shape=(n, n))
                 # threshold pivoting on the RCM order (as sparse_lu's "RCM" ordering): stable, and
                 # the band is kept; measured 25-30 % faster than partial pivoting
                 x = sparse_lu(z, ordering="NATURAL", pivot_threshold=RCM_PIVOT_THRESHOLD)(rhs)
-            out[i] = L @ x
+            out[i] = L @ x[used]
         return out
 
     @single_blas_thread
@@ -323,20 +391,25 @@ class InteriorCondensation:
         row_element, col = rows.row // p, rows.col
         if np.any(is_interior[col] & (element_of[col] != row_element)):
             return None                                  # interiors coupled across elements
-        pairs = np.unique(np.stack([row_element[~is_interior[col]], col[~is_interior[col]]], axis=1), axis=0)
+        code = np.unique(row_element[~is_interior[col]] * n + col[~is_interior[col]])   # (element, dof), sorted
+        pairs = np.stack([code // n, code % n], axis=1)
         counts = np.bincount(pairs[:, 0], minlength=n_el)
         if counts.min() != counts.max() or counts[0] == 0:
             return None
         boundary = pairs[:, 1].reshape(n_el, counts[0])  # sorted per element
         nb = boundary.shape[1]
 
-        def gather(a, r, c, shape):
-            return np.asarray(a[r.ravel(), c.ravel()]).reshape(shape)
-
         ii_r, ii_c = np.broadcast_arrays(el[:, :, None], el[:, None, :])
         ib_r, ib_c = np.broadcast_arrays(el[:, :, None], boundary[:, None, :])
-        blocks = {name: (gather(a, ii_r, ii_c, (n_el, p, p)), gather(a, ib_r, ib_c, (n_el, p, nb)),
-                         gather(a, ib_c, ib_r, (n_el, p, nb)).transpose(0, 2, 1)) for name, a in mats.items()}
+        at_r = np.concatenate([ii_r.ravel(), ib_r.ravel(), ib_c.ravel()])
+        at_c = np.concatenate([ii_c.ravel(), ib_c.ravel(), ib_r.ravel()])
+        ends = np.cumsum([ii_r.size, ib_r.size])
+
+        def gather(a):             # the interior, interior-boundary and boundary-interior blocks
+            ii, ib, bi = np.split(np.asarray(a[at_r, at_c]).ravel(), ends)
+            return ii.reshape(n_el, p, p), ib.reshape(n_el, p, nb), bi.reshape(n_el, p, nb).transpose(0, 2, 1)
+
+        blocks = {name: gather(a) for name, a in mats.items()}
         # identical elements: the same blocks to round-off (scaled by each matrix's largest entry)
         parts = []
         for name in mats:
@@ -344,7 +417,11 @@ class InteriorCondensation:
             scale = np.max(np.abs(stack)) or 1.0
             parts.append(stack / scale)
         key = np.concatenate(parts, axis=1)
-        _, first, group = np.unique(np.round(key, 11), axis=0, return_index=True, return_inverse=True)
+        rounded = np.round(key, 11)
+        if np.all(rounded == rounded[0]):               # a uniform mesh: one kind (np.unique's answer, faster)
+            first, group = np.zeros(1, dtype=np.intp), np.zeros(n_el, dtype=np.intp)
+        else:
+            _, first, group = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
         group = group.ravel()
         if np.max(np.abs(key - key[first][group])) > _SAME_ELEMENT_RTOL:
             return None
@@ -356,8 +433,11 @@ class InteriorCondensation:
         boundary_terms = tuple(replace(t, dofs=tuple(int(d) for d in new_index[np.asarray(t.dofs)]))
                                for t in system.boundary)
 
-        def sub(a):
-            return a[nodal_dofs][:, nodal_dofs]
+        def sub(a):                # the nodal rows and columns (entries copied, renumbered)
+            a = a.tocoo()
+            keep = ~is_interior[a.row] & ~is_interior[a.col]
+            shape = (nodal_dofs.size, nodal_dofs.size)
+            return sp.csr_matrix((a.data[keep], (new_index[a.row[keep]], new_index[a.col[keep]])), shape=shape)
 
         nodal = SecondOrderSystem(
             mass=sub(mats["m"]), damping=sub(mats["c"]), stiffness=sub(mats["k"]),
