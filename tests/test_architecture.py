@@ -23,7 +23,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("system",),
     ("models",),
     ("models.rail",),
-    ("track_ends",),
+    ("track_ends", "end_networks"),
     ("models.two_dof", "models.fe2d", "models.fe3d"),
     ("models.ballast",),
     ("reduction.basis",),

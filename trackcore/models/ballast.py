@@ -204,7 +204,7 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
     _check_interface(interface)
     rail = RailMesh.from_options(p, absorbing_length=absorbing_length, absorbing_damping=absorbing_damping,
                                  absorbing_exponent=absorbing_exponent, **rail_options)
-    if rail.semi_infinite is not None:
+    if rail.semi_infinite is not None or rail.ends == "semi_infinite_network":
         raise ParameterError(
             f"ends={rail.ends!r} is not available for Model 5: its continuous ballast crosses the cut, so the "
             "semi-infinite track beyond an end is not a chain of rail-only cuts (docs/track_ends.md); "

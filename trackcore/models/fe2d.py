@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..end_networks import MAX_NETWORK_DOFS, append_networks, fit_model_end_network
 from ..parameters import TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -30,15 +31,19 @@ def dof_count(params: TrackParameters, **options) -> tuple[int, float]:
     (size estimates; options unvalidated).  Fill: nonzeros of the sparse LU per dof
     (measured 7; 30 kept as a margin)."""
     n_sleepers = int(options.get("n_sleepers", 67))
-    return 2 * RailMesh.node_count(n_sleepers, options.get("elements_per_span", 8)) + n_sleepers, 30.0
+    extra = 2 * MAX_NETWORK_DOFS if options.get("ends") == "semi_infinite_network" else 0
+    return 2 * RailMesh.node_count(n_sleepers, options.get("elements_per_span", 8)) + n_sleepers + extra, 30.0
 
 
 def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS, **options) -> SecondOrderSystem:
     """Second-order system of Model 2 (one input: wheel force [N]; one output: rail
     displacement under it [m]).  Options: :data:`OPTIONS`; ``absorbing_end_factors``
     (Python only) scales the end dashpots of :func:`~trackcore.models.rail.end_dashpots`
-    (ends='absorbing')."""
+    (ends='absorbing').  ``ends="semi_infinite_network"``: the fitted passive end networks
+    (:mod:`trackcore.end_networks`) appended as extra dofs after the sleepers."""
     p = params
+    if options.get("ends") == "semi_infinite_network":
+        return _with_end_networks(p, absorbing_end_factors, options)
     mesh = RailMesh.from_options(p, **options)
     t = table2_inputs(p, "fe2d")
     n_sleepers, n_nodes = mesh.n_sleepers, mesh.n_nodes
@@ -76,3 +81,26 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
         input_matrix=b, output_matrix=b.T, info=dict(model="fe2d", **mesh.info()),
         boundary=() if ends is None else (ends,),
     )
+
+
+def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) -> SecondOrderSystem:
+    """Model 2 with a fitted passive network at each end (the left one mirrored, theta
+    reversed): fitted to the semi-infinite FE track of the same mesh, weighted by the
+    receptance error at the model's sleeper and mid-span load nodes."""
+    exact = build(params, absorbing_end_factors=absorbing_end_factors, **dict(options, ends="semi_infinite"))
+    mesh = RailMesh.from_options(params, **dict(options, ends="semi_infinite"))
+    (l0, l1), (r0, r1) = mesh.end_dofs
+    mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
+    loads = [2 * mid] + ([2 * (mid + mesh.elements_per_span // 2)] if mesh.elements_per_span % 2 == 0 else [])
+    key = dict(model="fe2d", params=params.resolved(), n_sleepers=mesh.n_sleepers,
+               elements_per_span=mesh.elements_per_span, loads=loads)
+    net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key)
+    mass, damping, stiffness, extra = append_networks(
+        exact.mass, exact.damping, exact.stiffness, [(net.mirrored((1.0, -1.0)), (l0, l1)), (net, (r0, r1))])
+    b = np.vstack([exact.input_matrix, np.zeros((extra, 1))])
+    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra,
+                end_network={k: v for k, v in net.info.items() if isinstance(v, (int, float, str))})
+    return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
+                             hysteretic_stiffness=None if exact.hysteretic_stiffness is None else
+                             sp.block_diag([exact.hysteretic_stiffness, sp.csr_matrix((extra, extra))]).tocsr(),
+                             input_matrix=b, output_matrix=b.T, info=info)

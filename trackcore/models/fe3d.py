@@ -249,6 +249,9 @@ def seat_stiffness_matrix(sleeper: SleeperMatrices, railpad, omega: float) -> np
 def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, extra_info=None, **rail_options):
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
+    if mesh.ends == "semi_infinite_network":
+        raise ParameterError("ends='semi_infinite_network' is fitted for Model 2 (one rail) only; for Models 3-4 "
+                             "use ends='semi_infinite' (frequency domain), 'absorbing' or 'free'")
     n_sleepers, n_nodes = mesh.n_sleepers, mesh.n_nodes
     k_rail, kh_rail, m_rail = mesh.matrices(p)
     nl = sleeper.n_local

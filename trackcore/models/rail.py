@@ -16,7 +16,10 @@ zone; their design and measured performance are in ``docs/absorbing_ends.md``.
 Non-reflecting ends (``ends="semi_infinite"`` or ``"semi_infinite_analytical"``) attach
 the dynamic stiffness of the semi-infinite periodic track beyond each end sleeper
 (:mod:`trackcore.track_ends`, ``docs/track_ends.md``): the model is then the infinite
-track in the frequency domain, and frequency-domain only.
+track in the frequency domain, and frequency-domain only.  Fitted ends
+(``ends="semi_infinite_network"``, Model 2) attach a passive mass-spring-dashpot network
+fitted to that end stiffness (:mod:`trackcore.end_networks`): extra dofs, so they work in
+the time domain too.
 """
 from __future__ import annotations
 
@@ -33,7 +36,7 @@ __all__ = ["RailMesh", "RAIL_OPTIONS", "END_DASHPOT_FACTORS", "ABSORBING_LENGTH"
            "absorbing_rail_damping", "rail_matrices", "END_OPTIONS", "SEMI_INFINITE_ENDS"]
 
 #: The values of the ``ends`` option.
-END_OPTIONS = ("free", "absorbing", "semi_infinite", "semi_infinite_analytical")
+END_OPTIONS = ("free", "absorbing", "semi_infinite", "semi_infinite_analytical", "semi_infinite_network")
 #: ``ends`` values that attach the semi-infinite track (frequency domain only) -> the kind
 #: of :class:`trackcore.track_ends.TrackEnds`: the model's own FE track, or the exact rail.
 SEMI_INFINITE_ENDS = {"semi_infinite": "fe", "semi_infinite_analytical": "analytical"}
@@ -63,7 +66,9 @@ RAIL_OPTIONS = {
         "free", "'free' rail ends, 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone), "
         "'semi_infinite' (the semi-infinite FE track of the same mesh attached at both end sleepers: the "
         "infinite FE track; frequency domain only) or 'semi_infinite_analytical' (the same with the exact "
-        "Timoshenko rail beyond the ends; frequency domain only)"),
+        "Timoshenko rail beyond the ends; frequency domain only) or 'semi_infinite_network' (Model 2: a passive "
+        "mass-spring-dashpot network fitted to the semi-infinite FE track's end stiffness at each end; extra "
+        "dofs, time domain too)"),
     "absorbing_length": ModelOption(
         ABSORBING_LENGTH, "length of each graded dashpot zone [m] (ends='absorbing')", "m", 0.01, 1000.0,
         "a zone of 2-4 m absorbs; it must also leave undamped track in the model (checked)"),

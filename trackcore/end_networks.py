@@ -1,0 +1,560 @@
+"""Passive mechanical networks that stand in for the semi-infinite track in the time domain.
+
+The end dynamic stiffness Z(omega) of the semi-infinite track (:mod:`trackcore.track_ends`)
+is not a polynomial in omega, so it has no M, C, K.  A :class:`EndNetwork` approximates it
+with a few extra dofs of positive masses, springs and dashpots: a port spring, dashpot and
+mass matrix (K_0, C_0, M_0, positive semidefinite) at the end dofs plus branches, each a
+mass m_j on a spring k_j (and dashpot c_j) hung from a rigid lever of the end node (the
+direction r_j: r_j . u is the displacement of a point of the lever) and tied to rigid
+ground by a spring g_j and a dashpot d_j.  Branch j adds the rank-one term
+
+    phi_j(s) r_j r_j^T,  phi_j = y_a y_m / (y_a + y_m),  y_a = k_j + c_j s,
+    y_m = m_j s^2 + d_j s + g_j,  s = i omega,
+
+so the network is passive and its matrices are symmetric positive semidefinite by
+construction (time dependence e^{i omega t}: Im Z >= 0 for omega > 0).  Appended to a
+model's M, C, K it gives a second-order system like any other (reduction, steppers, FMUs).
+
+:func:`fit_end_network` fits one to a sampled Z: non-negative least squares over a
+dictionary of branches (resonances on a log grid and a dense pinned-pinned grid, several
+damping ratios and lever directions), weighted by the first-order error of the model's
+driving-point receptance it causes, then pruned to ``max_dofs`` internal dofs.
+Derivation, choices and measurements: ``docs/track_ends.md``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .parameters import NumericalError, ParameterError
+from .system import SecondOrderSystem
+
+__all__ = ["EndNetwork", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
+           "fit_frequencies", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION"]
+
+#: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
+FIT_BAND = (5.0, 3000.0)
+#: Band [Hz] of the dense fit grid and of the dense resonance grid (the track's pinned-pinned
+#: band, where the end stiffness has its stop-band edges).
+PINNED_PINNED_BAND = (860.0, 1100.0)
+#: Largest number of internal dofs of one end network (a fit asks for at most this).
+MAX_NETWORK_DOFS = 40
+#: Internal dofs per end of the networks the models attach.
+NETWORK_DOFS = 20
+#: Version of the fit; part of the cache key (bump it when the fit changes).
+FIT_VERSION = "end-network-1"
+
+#: Networks fitted in this process, by cache key.
+_FITTED: dict[str, "EndNetwork"] = {}
+
+
+def _psd(name, a, k):
+    a = np.zeros((k, k)) if a is None else np.asarray(a, dtype=float)
+    if a.shape != (k, k) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T, rtol=1e-12, atol=0):
+        raise ParameterError(f"{name} must be a finite symmetric {k}x{k} matrix, got shape {a.shape}")
+    if k and np.linalg.eigvalsh(a).min() < -1e-12 * max(np.abs(a).max(), 1e-300):
+        raise ParameterError(f"{name} must be positive semidefinite (a passive port element)")
+    return 0.5 * (a + a.T)
+
+
+@dataclass(frozen=True)
+class EndNetwork:
+    """A passive end network on k end dofs (w [m], theta [rad], ...): port matrices
+    ``port_stiffness`` K_0 [N/m ...], ``port_damping`` C_0 [N s/m ...], ``port_mass`` M_0
+    [kg ...] (k x k, symmetric PSD) and branches j with lever ``directions`` r_j (n_b x k;
+    r_j . u the lever point's displacement [m]), ``coupling_stiffness`` k_j [N/m],
+    ``coupling_damping`` c_j [N s/m], ``mass`` m_j [kg] (> 0), ``ground_stiffness`` g_j
+    [N/m], ``ground_damping`` d_j [N s/m] (all >= 0).  ``info``: fit facts."""
+
+    directions: np.ndarray
+    coupling_stiffness: np.ndarray
+    coupling_damping: np.ndarray
+    mass: np.ndarray
+    ground_stiffness: np.ndarray
+    ground_damping: np.ndarray
+    port_stiffness: np.ndarray | None = None
+    port_damping: np.ndarray | None = None
+    port_mass: np.ndarray | None = None
+    info: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        r = np.atleast_2d(np.asarray(self.directions, dtype=float))
+        nb, k = r.shape
+        object.__setattr__(self, "directions", r)
+        for name in ("coupling_stiffness", "coupling_damping", "mass", "ground_stiffness", "ground_damping"):
+            v = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if v.size != nb or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ParameterError(f"{name} must be {nb} finite values >= 0, got {v!r}")
+            object.__setattr__(self, name, v)
+        if np.any(self.mass <= 0):
+            raise ParameterError(f"mass must be > 0 kg for every branch, got {self.mass!r}")
+        if not np.all(np.isfinite(r)):
+            raise ParameterError("directions must be finite")
+        for name in ("port_stiffness", "port_damping", "port_mass"):
+            object.__setattr__(self, name, _psd(name, getattr(self, name), k))
+
+    @property
+    def n_ports(self) -> int:
+        """Number of end dofs k."""
+        return self.directions.shape[1]
+
+    @property
+    def n_internal(self) -> int:
+        """Number of internal dofs (one per branch)."""
+        return self.directions.shape[0]
+
+    def branch_stiffness(self, omega) -> np.ndarray:
+        """phi_j(omega) [N/m], shape (n_omega, n_b), omega in rad/s."""
+        s = 1j * np.atleast_1d(np.asarray(omega, dtype=float))[:, None]
+        ya = self.coupling_stiffness + s * self.coupling_damping
+        ym = self.mass * s**2 + self.ground_damping * s + self.ground_stiffness
+        return ya * ym / (ya + ym)
+
+    def dynamic_stiffness(self, omega) -> np.ndarray:
+        """Z(omega) [N/m, N, N m] of the network at its end dofs, shape (n_omega, k, k),
+        omega in rad/s (closed form)."""
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        s = 1j * w[:, None, None]
+        z = self.port_stiffness + s * self.port_damping + s**2 * self.port_mass
+        r = self.directions
+        return z + np.einsum("fj,ja,jb->fab", self.branch_stiffness(w), r, r)
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(M, C, K) [kg, N s/m, N/m ...] of the network, (k + n_b) square, dofs: the k end
+        dofs then the branch masses; symmetric PSD (sums of positive elements)."""
+        k, nb, r = self.n_ports, self.n_internal, self.directions
+        out = []
+        for port, coupling, ground in ((self.port_mass, np.zeros(nb), self.mass),
+                                       (self.port_damping, self.coupling_damping, self.ground_damping),
+                                       (self.port_stiffness, self.coupling_stiffness, self.ground_stiffness)):
+            a = np.zeros((k + nb, k + nb))
+            a[:k, :k] = port + (r.T * coupling) @ r
+            a[:k, k:] = -(r.T * coupling)
+            a[k:, :k] = a[:k, k:].T
+            a[k:, k:] = np.diag(coupling + ground)
+            out.append(a)
+        return tuple(out)
+
+    def mirrored(self, signs) -> "EndNetwork":
+        """The same network seen through dofs multiplied by ``signs`` (e.g. (1, -1): the
+        left end of a track, theta reversed)."""
+        d = np.asarray(signs, dtype=float)
+        return EndNetwork(self.directions * d, self.coupling_stiffness, self.coupling_damping, self.mass,
+                          self.ground_stiffness, self.ground_damping, d[:, None] * self.port_stiffness * d,
+                          d[:, None] * self.port_damping * d, d[:, None] * self.port_mass * d, dict(self.info))
+
+    def to_arrays(self) -> dict:
+        """The network as named arrays (SI), for caching."""
+        return dict(directions=self.directions, coupling_stiffness=self.coupling_stiffness,
+                    coupling_damping=self.coupling_damping, mass=self.mass, ground_stiffness=self.ground_stiffness,
+                    ground_damping=self.ground_damping, port_stiffness=self.port_stiffness,
+                    port_damping=self.port_damping, port_mass=self.port_mass)
+
+
+def passivity_margin(network: EndNetwork, omega) -> float:
+    """min over ``omega`` [rad/s] of the smallest eigenvalue of Im Z(omega) (the
+    dissipation matrix, >= 0 for a passive end), relative to max |Z|; and the matrices'
+    smallest eigenvalues (relative) if lower.  >= -1e-12 means passive to round-off."""
+    z = network.dynamic_stiffness(omega)
+    scale = np.abs(z).max() or 1.0
+    herm = 0.5 * (z - np.conj(np.swapaxes(z, 1, 2))) / 1j          # (Z - Z^H) / 2i
+    lo = float(np.linalg.eigvalsh(herm).min() / scale)
+    for a in network.matrices():
+        top = np.abs(a).max()
+        if top > 0:
+            lo = min(lo, float(np.linalg.eigvalsh(a).min() / top))
+    return lo
+
+
+def append_networks(mass, damping, stiffness, attachments) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix, int]:
+    """(M, C, K, n_extra): the sparse model matrices grown by the internal dofs of each
+    (network, dofs) in ``attachments`` (dofs: the model's end dofs the network's ports
+    sit on), internal dofs appended after the model's."""
+    n = mass.shape[0]
+    blocks = [[], [], []]
+    extra = 0
+    for net, dofs in attachments:
+        mats = net.matrices()
+        k, nb = net.n_ports, net.n_internal
+        idx = np.concatenate([np.asarray(dofs, dtype=int), n + extra + np.arange(nb)])
+        r, c = np.meshgrid(idx, idx, indexing="ij")
+        for store, a in zip(blocks, mats):
+            store.append((a.ravel(), r.ravel(), c.ravel()))
+        if len(dofs) != k:
+            raise ValueError(f"network has {k} ports, attached to {len(dofs)} dofs")
+        extra += nb
+    size = n + extra
+    out = []
+    for base, store in zip((mass, damping, stiffness), blocks):
+        grown = sp.block_diag([sp.csr_matrix(base), sp.csr_matrix((extra, extra))]).tocsr()
+        if store:
+            v, r, c = (np.concatenate(x) for x in zip(*store))
+            grown = grown + sp.csr_matrix((v, (r, c)), shape=(size, size))
+        out.append(grown.tocsr())
+    return out[0], out[1], out[2], extra
+
+
+# ---------------------------------------------------------------------------- fitting
+def _dictionary(f_lo, f_hi, dense_band):
+    """Normalised branch shapes (omega_j [rad/s], zeta_j, beta_j): y_a = 1, y_m =
+    (s/omega_j)^2 + 2 zeta_j s/omega_j + beta_j."""
+    rows = []
+    for f in np.geomspace(f_lo, f_hi, 30):
+        for z in (0.05, 0.3, 1.5):
+            for b in (0.0, 1.0):
+                rows.append((2 * np.pi * f, z, b))
+    if dense_band is not None:
+        for f in np.linspace(dense_band[0], dense_band[1], 30):
+            for z in (0.003, 0.015):
+                for b in (0.0, 1.0):
+                    rows.append((2 * np.pi * f, z, b))
+    return np.array(rows)
+
+
+def _shapes(s, dic):
+    ym = (s[:, None] / dic[:, 0]) ** 2 + 2 * dic[:, 1] * s[:, None] / dic[:, 0] + dic[:, 2]
+    return ym / (1 + ym)
+
+
+def _sym_entries(z):
+    """The k(k+1)/2 independent entries of symmetric (.., k, k), off-diagonals x sqrt 2."""
+    k = z.shape[-1]
+    iu = np.triu_indices(k)
+    w = np.where(iu[0] == iu[1], 1.0, np.sqrt(2.0))
+    return z[..., iu[0], iu[1]] * w
+
+
+def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=None, impedance_weight: float = 0.2,
+                    max_dofs: int = 20, n_directions: int = 8, dense_band=None, max_iterations: int = 200) -> EndNetwork:
+    """Fit an :class:`EndNetwork` to the end dynamic stiffness ``z_target`` [N/m, N, N m]
+    (n_omega, k, k) sampled at ``omega`` [rad/s] (k = 1 or 2: w, theta).
+
+    ``port_scale`` [m] (e.g. L_s) puts theta in length units for the fit.
+    ``sensitivities``: list of (g, h): g (n_omega, n_sides, k) the end-dof responses per
+    unit load [m/N, rad/N] of the model with the exact ends (theta already mirrored for
+    a left end) and h (n_omega,) its receptance [m/N]: the fit minimises the first-order
+    relative receptance error sum_sides g^T dZ g / h, plus ``impedance_weight`` x the
+    relative error of Z itself.  At most ``max_dofs`` internal dofs; resonances also on
+    a dense grid over ``dense_band`` [Hz] (e.g. the pinned-pinned band)."""
+    t0 = time.perf_counter()
+    w = np.asarray(omega, dtype=float)
+    zt = np.asarray(z_target, dtype=complex)
+    if w.ndim != 1 or zt.shape[:1] != w.shape or zt.ndim != 3 or zt.shape[1] != zt.shape[2] or zt.shape[1] > 2:
+        raise ParameterError(f"z_target must be (n_omega, k, k) with k <= 2, got {zt.shape}")
+    if not (np.all(np.isfinite(w)) and np.all(w > 0) and np.all(np.isfinite(zt))):
+        raise ParameterError("omega must be finite and > 0 rad/s and z_target finite")
+    if isinstance(max_dofs, bool) or int(max_dofs) != max_dofs or not 1 <= max_dofs <= MAX_NETWORK_DOFS:
+        raise ParameterError(f"max_dofs must be an integer in [1, {MAX_NETWORK_DOFS}], got {max_dofs!r}")
+    if not (np.isfinite(port_scale) and port_scale > 0):
+        raise ParameterError(f"port_scale must be > 0 m, got {port_scale!r}")
+    k = zt.shape[1]
+    dsc = np.array([1.0, port_scale])[:k]                       # u_s = u * dsc (theta -> theta L)
+    zs = zt / dsc[None, :, None] / dsc[None, None, :]
+    s = 1j * w
+    w_ref = float(np.sqrt(w.min() * w.max()))
+    if k == 1:
+        dirs = np.ones((1, 1))
+    else:
+        a = np.pi * np.arange(n_directions) / n_directions
+        dirs = np.stack([np.cos(a), np.sin(a)], 1)
+    rr = np.einsum("da,db->dab", dirs, dirs)                    # (n_d, k, k)
+    f_lo, f_hi = w.min() / (2 * np.pi), w.max() / (2 * np.pi)
+    dic = _dictionary(f_lo / 2, f_hi * 2, dense_band)
+    shapes = np.concatenate([np.ones((w.size, 1)), s[:, None] / w_ref, (s[:, None] / w_ref) ** 2,
+                             _shapes(s, dic)], 1)             # (n_omega, 3 + n_dic): K0, C0, M0, branches
+    # residual rows: (A x - b), A columns = shape_i * r_d r_d^T
+    nrm = np.linalg.norm(zs, axis=(1, 2))
+    blocks_a = [impedance_weight * (shapes[:, :, None, None] * _sym_entries(rr)[None, None]) / nrm[:, None, None, None]]
+    blocks_b = [impedance_weight * _sym_entries(zs) / nrm[:, None]]
+    blocks_a[0] = blocks_a[0].reshape(w.size, -1, blocks_a[0].shape[-1]).transpose(0, 2, 1).reshape(-1, shapes.shape[1] * len(dirs))
+    blocks_b[0] = blocks_b[0].reshape(-1)
+    for g, h in sensitivities or ():
+        gs = np.asarray(g, dtype=complex) * dsc                  # (n_omega, n_sides, k) in scaled dofs
+        h = np.asarray(h, dtype=complex)
+        proj = np.einsum("fsa,da->fsd", gs, dirs) ** 2           # (r_d . g)^2
+        a_rows = (shapes[:, :, None] * proj.sum(1)[:, None, :]) / h[:, None, None]
+        blocks_a.append(a_rows.reshape(w.size, -1))
+        blocks_b.append(np.einsum("fsa,fab,fsb->f", gs, zs, gs) / h)
+    a_all = np.concatenate(blocks_a, 0)
+    b_all = np.concatenate(blocks_b)
+    A = np.concatenate([a_all.real, a_all.imag], 0)
+    b = np.concatenate([b_all.real, b_all.imag])
+    nd = len(dirs)
+    col_norm = np.linalg.norm(A, axis=0)
+    col_norm[col_norm == 0] = 1.0
+    An = A / col_norm
+
+    def solve(cols):
+        x = np.zeros(A.shape[1])
+        if cols.size:
+            x[cols] = so.nnls(An[:, cols], b, maxiter=50 * cols.size)[0]
+        return x / col_norm
+
+    def n_internal(x):
+        coef = x.reshape(-1, nd)[3:]                             # per branch shape, per direction
+        used = np.flatnonzero(np.abs(coef).sum(1) > 0)
+        return used, sum(min(int((coef[j] > 0).sum()), k) for j in used)
+
+    cols = np.arange(A.shape[1])
+    x = solve(cols)
+    used, count = n_internal(x)
+    pass  # print('unpruned', used.size, count, np.linalg.norm(A @ x - b) / np.linalg.norm(b), time.perf_counter() - t0)
+    while count > max_dofs:                                      # drop the least useful branch shapes, refit
+        contrib = np.array([np.linalg.norm(A[:, (3 + j) * nd:(4 + j) * nd] @ x[(3 + j) * nd:(4 + j) * nd])
+                            for j in used])
+        drop = max(1, (count - max_dofs) // 3)
+        used = np.delete(used, np.argsort(contrib)[:drop])
+        keep = np.concatenate([np.arange(3 * nd)] + [np.arange((3 + j) * nd, (4 + j) * nd) for j in used])
+        x = solve(keep)
+        used, count = n_internal(x)
+        pass  # print('pruned', used.size, count, np.linalg.norm(A @ x - b) / np.linalg.norm(b), time.perf_counter() - t0)
+    coef = x.reshape(-1, nd)
+    port = [np.einsum("d,dab->ab", coef[i], rr) * sc for i, sc in enumerate((1.0, 1 / w_ref, 1 / w_ref**2))]
+    branches = []
+    for j in used:
+        rj = np.einsum("d,dab->ab", coef[3 + j], rr)
+        lam, vec = np.linalg.eigh(rj)
+        for lv, v in zip(lam, vec.T):
+            if lv > 1e-14 * lam.max():
+                om, zeta, beta = dic[j]
+                branches.append((v, lv, 0.0, lv / om**2, beta * lv, 2 * zeta * lv / om))
+    if not branches:
+        raise NumericalError("end network fit found no branch (target not resonant?)")
+    t_dict = time.perf_counter() - t0
+    objective = _Objective(w, zs, nrm, impedance_weight, sensitivities, dsc)
+    z_ref = float(np.median(nrm))
+    x0, units = _pack(branches, port, k, z_ref, w_ref)
+    lo = np.where(units == -1, -np.inf, -25.0)       # log parameters within e^+-25 of their scale
+    hi = np.where(units == -1, np.inf, 25.0)
+    lo[units == 2] = np.log(1e-6)                    # masses: not below 1e-6 z_ref / w_ref^2
+    off = np.zeros(x0.size, bool)                    # Cholesky off-diagonals are free
+    i0 = int(np.flatnonzero(units == 3)[0])
+    for blk in range(3):
+        off[i0 + blk * _n_chol(k) + k:i0 + (blk + 1) * _n_chol(k)] = True
+    lo[off], hi[off] = -np.inf, np.inf
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    sol = so.least_squares(lambda v: objective.residual(_model(v, len(branches), k, z_ref, w_ref, s)[0]), x0,
+                           jac=lambda v: objective.jacobian(_model(v, len(branches), k, z_ref, w_ref, s)[1]),
+                           bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=max_iterations)
+    br, port = _unpack(sol.x, len(branches), k, z_ref, w_ref)
+    unscale = dsc[:, None] * dsc[None, :]
+    r, ka, ca, m, kg, cg = (np.array(v) for v in zip(*br))
+    net = EndNetwork(r * dsc, ka, ca, m, kg, cg, port[0] * unscale, port[1] * unscale, port[2] * unscale)
+    net.info.update(dictionary_time_s=t_dict, iterations=int(sol.nfev),
+                    relative_residual_dictionary=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
+                    relative_residual=float(np.linalg.norm(sol.fun) / np.linalg.norm(objective.b)))
+    zf = net.dynamic_stiffness(w)
+    err = np.linalg.norm(zf - zt, axis=(1, 2)) / np.linalg.norm(zt, axis=(1, 2))
+    net.info.update(fit_time_s=time.perf_counter() - t0, n_internal=net.n_internal, impedance_error_max=float(err.max()),
+                    impedance_error_median=float(np.median(err)), band_hz=(float(f_lo), float(f_hi)))
+    return net
+
+
+class _Objective:
+    """The fit's residual as a linear map of the scaled Z_fit(omega): relative impedance
+    error rows and first-order relative receptance error rows (real, imaginary)."""
+
+    def __init__(self, w, zs, nrm, weight, sensitivities, dsc):
+        self.nrm, self.weight = nrm, weight
+        self.sens = [(np.asarray(g, dtype=complex) * dsc, np.asarray(h, dtype=complex)) for g, h in sensitivities or ()]
+        self.b = self._rows(zs[:, None])[:, 0]
+
+    def _rows(self, z):                                  # z (n_w, n_p, k, k) -> (rows, n_p) real
+        out = [self.weight * _sym_entries(z) / self.nrm[:, None, None]]
+        out[0] = out[0].transpose(0, 2, 1).reshape(-1, z.shape[1])
+        for g, h in self.sens:
+            out.append(np.einsum("fsa,fpab,fsb->fp", g, z, g) / h[:, None])
+        c = np.concatenate(out, 0)
+        return np.concatenate([c.real, c.imag], 0)
+
+    def residual(self, z):
+        return self._rows(z[:, None])[:, 0] - self.b
+
+    def jacobian(self, dz):
+        return self._rows(dz)
+
+
+def _chol(a, scale):
+    k = a.shape[0]
+    c = np.linalg.cholesky(a / scale + 1e-8 * np.eye(k))
+    out = [np.log(c[i, i]) for i in range(k)]
+    return out + [c[i, j] for i in range(k) for j in range(i)]
+
+
+def _from_chol(v, k):
+    c = np.zeros((k, k))
+    for i in range(k):
+        c[i, i] = np.exp(v[i])
+    idx = k
+    dc = []                                              # d c / d v_t
+    for t in range(k):
+        e = np.zeros((k, k))
+        e[t, t] = c[t, t]
+        dc.append(e)
+    for i in range(k):
+        for j in range(i):
+            c[i, j] = v[idx]
+            e = np.zeros((k, k))
+            e[i, j] = 1.0
+            dc.append(e)
+            idx += 1
+    return c @ c.T, [d @ c.T + c @ d.T for d in dc]
+
+
+def _n_chol(k):
+    return k * (k + 1) // 2
+
+
+def _pack(branches, port, k, z_ref, w_ref):
+    """Parameter vector (angle, log k_j, log c_j, log m_j, log g_j, log d_j per branch, then
+    the Cholesky factors of K_0, C_0, M_0) and a unit code per entry (2: a mass)."""
+    x, units = [], []
+    for v, ka, ca, m, kg, cg in branches:
+        if k == 2:
+            x.append(np.arctan2(v[1], v[0]))
+            units.append(-1)
+        x += [np.log(ka / z_ref), np.log(max(ca, 1e-6 * ka / w_ref) / (z_ref / w_ref)),
+              np.log(m / (z_ref / w_ref**2)), np.log(max(kg, 1e-6 * ka) / z_ref),
+              np.log(max(cg, 1e-6 * ka / w_ref) / (z_ref / w_ref))]
+        units += [0, 1, 2, 0, 1]
+    for a, sc in zip(port, (z_ref, z_ref / w_ref, z_ref / w_ref**2)):
+        x += _chol(a, sc)
+        units += [3] * _n_chol(k)
+    return np.array(x), np.array(units)
+
+
+def _unpack(x, nb, k, z_ref, w_ref):
+    br, i = [], 0
+    for _ in range(nb):
+        if k == 2:
+            v = np.array([np.cos(x[i]), np.sin(x[i])])
+            i += 1
+        else:
+            v = np.ones(1)
+        ka, ca, m, kg, cg = np.exp(x[i:i + 5]) * np.array([z_ref, z_ref / w_ref, z_ref / w_ref**2, z_ref,
+                                                         z_ref / w_ref])
+        br.append((v, ka, ca, m, kg, cg))
+        i += 5
+    port = []
+    for sc in (z_ref, z_ref / w_ref, z_ref / w_ref**2):
+        a, _ = _from_chol(x[i:i + _n_chol(k)], k)
+        port.append(a * sc)
+        i += _n_chol(k)
+    return br, port
+
+
+def _model(x, nb, k, z_ref, w_ref, s):
+    """(Z_s(omega) (n_w, k, k), dZ_s/dx (n_w, n_x, k, k)) of the scaled network."""
+    br, _ = _unpack(x, nb, k, z_ref, w_ref)
+    nw = s.size
+    z = np.zeros((nw, k, k), dtype=complex)
+    dz = np.zeros((nw, x.size, k, k), dtype=complex)
+    i = 0
+    for v, ka, ca, m, kg, cg in br:
+        ya = ka + ca * s
+        ym = m * s**2 + cg * s + kg
+        den = ya + ym
+        phi = ya * ym / den
+        dya, dym = (ym / den) ** 2, (ya / den) ** 2
+        rr = np.outer(v, v)
+        z += phi[:, None, None] * rr
+        if k == 2:
+            dv = np.array([-v[1], v[0]])
+            dz[:, i] = phi[:, None, None] * (np.outer(dv, v) + np.outer(v, dv))
+            i += 1
+        for d in (dya * ka, dya * ca * s, dym * m * s**2, dym * kg, dym * cg * s):
+            dz[:, i] = d[:, None, None] * rr
+            i += 1
+    for sc, pw in ((z_ref, 0), (z_ref / w_ref, 1), (z_ref / w_ref**2, 2)):
+        n = _n_chol(k)
+        a, da = _from_chol(x[i:i + n], k)
+        z += sc * s[:, None, None] ** pw * a
+        for t in range(n):
+            dz[:, i + t] = sc * s[:, None, None] ** pw * da[t]
+        i += n
+    return z, dz
+
+
+# ---------------------------------------------------------------------------- a model's ends
+def fit_frequencies() -> np.ndarray:
+    """The fit grid [Hz]: 240 log points over :data:`FIT_BAND` and every 2 Hz over
+    :data:`PINNED_PINNED_BAND`."""
+    return np.unique(np.concatenate([np.geomspace(*FIT_BAND, 240), np.arange(*PINNED_PINNED_BAND, 2.0)]))
+
+
+def _cache_directory():
+    d = os.environ.get("TRACKCORE_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "trackcore")
+    try:
+        os.makedirs(d, exist_ok=True)
+    except OSError:
+        return None
+    return d
+
+
+def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
+                          key: dict | None = None, max_dofs: int = NETWORK_DOFS) -> EndNetwork:
+    """The end network (right end; mirror theta for the left) of a model built with its
+    exact semi-infinite ends: ``system`` carries them as its one boundary term on
+    ``end_dofs`` = (w, theta of the first node, w, theta of the last) and the fit weights
+    the first-order receptance error at each of ``load_dofs`` (unit loads).
+    ``port_scale`` [m]: L_s.  Kept per ``key`` (JSON-able: what determines the fit) in
+    this process and on disk (``$TRACKCORE_CACHE`` or ~/.cache/trackcore)."""
+    if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
+        raise ParameterError("fit_model_end_network needs the system with exactly its two semi-infinite ends "
+                             "as boundary terms on end_dofs")
+    name = None
+    if key is not None:
+        text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs), sort_keys=True, default=str)
+        name = f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
+        if name in _FITTED:
+            return _FITTED[name]
+        d = _cache_directory()
+        path = os.path.join(d, name) if d else None
+        if path and os.path.isfile(path):
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files if k != "info"}
+                info = json.loads(str(z["info"]))
+            net = EndNetwork(**arrays, info=dict(info, cache="hit"))
+            _FITTED[name] = net
+            return net
+    f = fit_frequencies()
+    w = 2 * np.pi * f
+    term = system.boundary[0]
+    loads = np.zeros((system.n_dofs, len(load_dofs)), dtype=complex)
+    loads[np.asarray(load_dofs), np.arange(len(load_dofs))] = 1.0
+    left, right = np.asarray(end_dofs[:2]), np.asarray(end_dofs[2:])
+    mirror = np.array([1.0, -1.0])
+    z_right = np.empty((w.size, 2, 2), dtype=complex)
+    g = np.empty((len(load_dofs), w.size, 2, 2), dtype=complex)
+    h = np.empty((len(load_dofs), w.size), dtype=complex)
+
+    for i, wi in enumerate(w):
+        z_right[i] = term.at(wi)[2:, 2:]
+        x = spla.splu(system.dynamic_stiffness(wi)).solve(loads)
+        for c, dof in enumerate(load_dofs):
+            h[c, i] = x[dof, c]
+            g[c, i, 0] = mirror * x[left, c]
+            g[c, i, 1] = x[right, c]
+    net = fit_end_network(w, z_right, port_scale=port_scale, sensitivities=list(zip(g, h)), max_dofs=max_dofs,
+                          dense_band=(880.0, 1060.0))
+    margin = passivity_margin(net, w)
+    if margin < -1e-9:
+        raise NumericalError(f"fitted end network is not passive (margin {margin:.3g})")
+    net.info.update(passivity_margin=margin, cache="miss")
+    if name is not None:
+        _FITTED[name] = net
+        d = _cache_directory()
+        if d:
+            tmp = os.path.join(d, name + ".tmp.npz")
+            info = {k: v for k, v in net.info.items() if isinstance(v, (int, float, str, tuple, list))}
+            np.savez(tmp, info=json.dumps(info), **net.to_arrays())
+            os.replace(tmp, os.path.join(d, name))
+    return net
