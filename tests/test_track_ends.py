@@ -11,7 +11,7 @@ from trackcore.models import ballast, fe2d, fe3d
 from trackcore.models.rail import RailMesh, rail_matrices
 from trackcore.parameters import ParameterError, TrackParameters, table2_inputs
 from trackcore.system import BoundaryStiffness, SecondOrderSystem, log_frequencies
-from trackcore.track_ends import TrackEnds, analytical_end_stiffness, fe_end_stiffness
+from trackcore.track_ends import TrackEnds, analytical_end_stiffness, fe_end_stiffness, rail_span_face_stiffness
 
 P = TrackParameters()
 
@@ -63,7 +63,7 @@ def test_fe_end_stiffness_solves_the_semi_infinite_chain_equation():
     bay (8 IIE elements + the Model 2 support at its far end) condensed onto its faces."""
     for f in [10.0, 400.0, 942.0, 2000.0]:
         w = 2 * np.pi * f
-        s = TrackEnds(P, "fe", elements_per_span=8).span_face_stiffness(w)
+        s = rail_span_face_stiffness(P, w, elements_per_span=8)
         s[2, 2] += an.support_dynamic_stiffness(P, w)
         z = fe_end_stiffness(P, w, elements_per_span=8)
         again = s[:2, :2] - s[:2, 2:] @ np.linalg.solve(s[2:, 2:] + z, s[2:, :2])
@@ -86,19 +86,19 @@ def test_fe_end_stiffness_converges_to_the_analytical_one():
 def test_analytical_ends_at_one_sleeper_give_the_discrete_receptance():
     """Reference: analytical.discrete_receptance (exact, Floquet on the bay transfer
     matrix with the jump at the load).  Both semi-infinite tracks joined at one support
-    (a sleeper load: Z_left + Z_right + k_d on w) give it to round-off at every grid
-    frequency (every third, and f_pp)."""
-    f = np.sort(np.append(log_frequencies()[::3], an.pinned_pinned_frequency(P)))
+    (a sleeper load: Z_left + Z_right + k_d on w) give it to 1e-9 at every third grid
+    frequency; at f_pp itself to 1e-6: there the undamped pinned-pinned wave has the
+    double multiplier -1 on the unit circle, whose eigenvectors both methods get only to
+    ~sqrt(machine epsilon)."""
+    pp = an.pinned_pinned_frequency(P)
+    f = np.append(log_frequencies()[::3], pp)
     ends = TrackEnds(P, "analytical")
-    h = []
-    for fi in f:
-        w = 2 * np.pi * fi
-        zl, zr = ends.pair(w)
-        z = zl + zr
-        z[0, 0] += an.support_dynamic_stiffness(P, w)
-        h.append(np.linalg.inv(z)[0, 0])
-    ref = an.discrete_receptance(P, f, "sleeper")
-    assert np.abs(np.array(h) / ref - 1).max() < 1e-9
+    zl, zr = ends.pairs(2 * np.pi * f)
+    z = zl + zr
+    z[:, 0, 0] += an.support_dynamic_stiffness(P, 2 * np.pi * f)
+    err = np.abs(np.linalg.inv(z)[:, 0, 0] / an.discrete_receptance(P, f, "sleeper") - 1)
+    assert err[:-1].max() < 1e-9
+    assert err[-1] < 1e-6
 
 
 # ------------------------------------------------------------------ a short model is the infinite FE track
@@ -113,6 +113,22 @@ def test_short_model_equals_infinite_fe_track_to_round_off(load_position, node):
                             ends="semi_infinite")
     ref = _bloch_receptance(P, f, 8, node)
     assert np.abs(h / ref - 1).max() < 1e-9
+
+
+def test_round_off_at_the_clamped_span_resonance():
+    """Reference: the Floquet-Bloch sum (_bloch_receptance).  At the first resonance of
+    one rail span clamped at both ends (1363 Hz with 8 elements), where the span's face
+    stiffness is singular for an undamped rail, the end stiffness (built from element
+    transfer matrices) still gives the infinite FE track to 1e-9."""
+    k, kh, m = rail_matrices(P, np.linspace(0.0, P.sleeper_spacing, 9))
+    inner = np.arange(2, 16)
+    import scipy.linalg as sla
+    lam = sla.eigh(k.toarray()[np.ix_(inner, inner)], m.toarray()[np.ix_(inner, inner)], eigvals_only=True)
+    f0 = np.sqrt(lam[0]) / (2 * np.pi)
+    assert 1000 < f0 < 2000
+    f = f0 + np.array([-1e-3, 0.0, 1e-9])
+    h = fe2d.build(P, n_sleepers=3, elements_per_span=8, ends="semi_infinite").receptance(f)[:, 0, 0]
+    assert np.abs(h / _bloch_receptance(P, f, 8, 0) - 1).max() < 1e-9
 
 
 def test_receptance_does_not_depend_on_model_length_or_load_bay():
@@ -144,17 +160,22 @@ def test_3d_short_model_equals_long_absorbing_model(build, name):
     assert np.abs(short - long_).max() < 1e-6 * np.abs(long_).max(), name
 
 
-def test_3d_symmetric_load_matches_model_2_for_rigid_sleepers_with_full_mass():
-    """Reference: Model 2's semi-infinite track (analytical end stiffness and the
-    discrete analytical receptance): Model 3 under equal wheel loads is a Model 2 track
-    whose half sleeper is M_s/2 with ballast k_b, so its ends='semi_infinite_analytical'
-    response with 32 elements per span is within 0.2 % of analytical_discrete outside
-    the pinned-pinned band."""
-    f = np.array([10.0, 100.0, 400.0, 800.0, 1500.0])
-    h = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=32,
-                            ends="semi_infinite_analytical")
-    ref = an.discrete_receptance(P, f, "sleeper")
-    assert np.abs(np.abs(h) / np.abs(ref) - 1).max() < 2e-3
+@pytest.mark.parametrize("ends", ["semi_infinite", "semi_infinite_analytical"])
+def test_model3_under_equal_loads_is_model2(ends):
+    """Reference: Model 2 with the same ends (its own 1x1 support from
+    analytical.support_dynamic_stiffness).  Under equal wheel loads Model 3's rigid
+    sleeper does not roll, and each rail sees pad + M_s/2 + k_b as in Model 2, so the two
+    agree to round-off on the grid (the 3D ends' 4x4 stiffness, rails coupled by the
+    sleepers beyond the cut, reduces to Model 2's); with 'semi_infinite_analytical' and 32
+    elements per span both are within 0.2 % of analytical_discrete outside 890-1030 Hz."""
+    f = log_frequencies()[::4]
+    h3 = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=16, ends=ends)
+    h2 = registry.receptance("fe2d", P, f, n_sleepers=3, elements_per_span=16, ends=ends)
+    assert np.abs(h3 / h2 - 1).max() < 1e-10
+    if ends == "semi_infinite_analytical":
+        f = np.array([10.0, 100.0, 400.0, 800.0, 1500.0, 2000.0])
+        h = registry.receptance("fe3d_rigid_sleeper", P, f, n_sleepers=3, elements_per_span=32, ends=ends)
+        assert np.abs(np.abs(h) / np.abs(an.discrete_receptance(P, f, "sleeper")) - 1).max() < 2e-3
 
 
 # ------------------------------------------------------------------ options and refusals
@@ -173,7 +194,7 @@ def test_semi_infinite_ends_are_frequency_domain_only():
 
 
 def test_ends_option_validated_and_model5_refuses():
-    with pytest.raises(ParameterError, match="ends must be one of"):
+    with pytest.raises(ParameterError, match="or 'semi_infinite' or 'semi_infinite_analytical'"):
         RailMesh.from_options(P, ends="reflecting")
     with pytest.raises(ParameterError, match="not available for Model 5"):
         ballast.build(P, n_sleepers=3, ends="semi_infinite")
@@ -224,3 +245,14 @@ def test_model2_seat_matches_fe2d_support():
     zp = t.railpad.dynamic_stiffness(w)
     zs = t.ballast.dynamic_stiffness(w) - w**2 * t.sleeper_mass
     assert np.isclose(an.support_dynamic_stiffness(P, w), zp * zs / (zp + zs), rtol=1e-14)
+
+
+def test_export_refuses_semi_infinite_ends(tmp_path, capsys):
+    """The FMU export (a time-domain model) refuses frequency-domain-only ends: status 2,
+    one line naming them, nothing written."""
+    from trackcore.cli import main
+    assert main(["export", "fe2d", "--option", "ends=semi_infinite", "--option", "n_sleepers=3",
+                 "--out", str(tmp_path / "t.fmu")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "frequency-domain only" in err[0], err
+    assert not any(tmp_path.iterdir())
