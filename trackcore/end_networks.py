@@ -34,11 +34,13 @@ import scipy.optimize as so
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .linalg import single_blas_thread
 from .parameters import NumericalError, ParameterError
 from .system import SecondOrderSystem
 
 __all__ = ["EndNetwork", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
-           "fit_frequencies", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION"]
+           "fit_frequencies", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
+           "IMPEDANCE_WEIGHT", "FIT_ITERATIONS"]
 
 #: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
 FIT_BAND = (5.0, 3000.0)
@@ -49,8 +51,12 @@ PINNED_PINNED_BAND = (860.0, 1100.0)
 MAX_NETWORK_DOFS = 40
 #: Internal dofs per end of the networks the models attach.
 NETWORK_DOFS = 20
+#: Weight of the relative impedance error beside the receptance error in the models' fits.
+IMPEDANCE_WEIGHT = 0.2
+#: Least-squares evaluations of the models' fits.
+FIT_ITERATIONS = 800
 #: Version of the fit; part of the cache key (bump it when the fit changes).
-FIT_VERSION = "end-network-1"
+FIT_VERSION = "end-network-2"
 
 #: Networks fitted in this process, by cache key.
 _FITTED: dict[str, "EndNetwork"] = {}
@@ -232,8 +238,10 @@ def _sym_entries(z):
     return z[..., iu[0], iu[1]] * w
 
 
+@single_blas_thread
 def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=None, impedance_weight: float = 0.2,
-                    max_dofs: int = 20, n_directions: int = 8, dense_band=None, max_iterations: int = 200) -> EndNetwork:
+                    max_dofs: int = 20, n_directions: int = 8, dense_band=None, max_iterations: int = 200,
+                    compliance=None) -> EndNetwork:
     """Fit an :class:`EndNetwork` to the end dynamic stiffness ``z_target`` [N/m, N, N m]
     (n_omega, k, k) sampled at ``omega`` [rad/s] (k = 1 or 2: w, theta).
 
@@ -243,7 +251,10 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     a left end) and h (n_omega,) its receptance [m/N]: the fit minimises the first-order
     relative receptance error sum_sides g^T dZ g / h, plus ``impedance_weight`` x the
     relative error of Z itself.  At most ``max_dofs`` internal dofs; resonances also on
-    a dense grid over ``dense_band`` [Hz] (e.g. the pinned-pinned band)."""
+    a dense grid over ``dense_band`` [Hz] (e.g. the pinned-pinned band).  ``compliance``:
+    (n_omega, 2k + n_c, 2k + n_c) receptances [m/N ...] of the model without ends at
+    (left end dofs, right end dofs, the n_c load dofs of ``sensitivities``): the
+    least-squares stage then fits the exact receptance error, not its first order."""
     t0 = time.perf_counter()
     w = np.asarray(omega, dtype=float)
     zt = np.asarray(z_target, dtype=complex)
@@ -329,7 +340,7 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     if not branches:
         raise NumericalError("end network fit found no branch (target not resonant?)")
     t_dict = time.perf_counter() - t0
-    objective = _Objective(w, zs, nrm, impedance_weight, sensitivities, dsc)
+    objective = _Objective(w, zs, nrm, impedance_weight, sensitivities, dsc, compliance)
     z_ref = float(np.median(nrm))
     x0, units = _pack(branches, port, k, z_ref, w_ref)
     lo = np.where(units == -1, -np.inf, -25.0)       # log parameters within e^+-25 of their scale
@@ -342,7 +353,7 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     lo[off], hi[off] = -np.inf, np.inf
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     sol = so.least_squares(lambda v: objective.residual(_model(v, len(branches), k, z_ref, w_ref, s)[0]), x0,
-                           jac=lambda v: objective.jacobian(_model(v, len(branches), k, z_ref, w_ref, s)[1]),
+                           jac=lambda v: objective.jacobian(*_model(v, len(branches), k, z_ref, w_ref, s)[::-1]),
                            bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=max_iterations)
     br, port = _unpack(sol.x, len(branches), k, z_ref, w_ref)
     unscale = dsc[:, None] * dsc[None, :]
@@ -350,7 +361,7 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     net = EndNetwork(r * dsc, ka, ca, m, kg, cg, port[0] * unscale, port[1] * unscale, port[2] * unscale)
     net.info.update(dictionary_time_s=t_dict, iterations=int(sol.nfev),
                     relative_residual_dictionary=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
-                    relative_residual=float(np.linalg.norm(sol.fun) / np.linalg.norm(objective.b)))
+                    residual_norm=float(np.linalg.norm(sol.fun)))
     zf = net.dynamic_stiffness(w)
     err = np.linalg.norm(zf - zt, axis=(1, 2)) / np.linalg.norm(zt, axis=(1, 2))
     net.info.update(fit_time_s=time.perf_counter() - t0, n_internal=net.n_internal, impedance_error_max=float(err.max()),
@@ -359,27 +370,63 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
 
 
 class _Objective:
-    """The fit's residual as a linear map of the scaled Z_fit(omega): relative impedance
-    error rows and first-order relative receptance error rows (real, imaginary)."""
+    """The fit's residual from the scaled Z_fit(omega): relative impedance error rows and
+    relative receptance error rows (real, imaginary): first order in dZ, or exact
+    through the model's compliance at its end and load dofs when given."""
 
-    def __init__(self, w, zs, nrm, weight, sensitivities, dsc):
-        self.nrm, self.weight = nrm, weight
+    def __init__(self, w, zs, nrm, weight, sensitivities, dsc, compliance=None):
+        self.nrm, self.weight, self.dsc = nrm, weight, dsc
         self.sens = [(np.asarray(g, dtype=complex) * dsc, np.asarray(h, dtype=complex)) for g, h in sensitivities or ()]
-        self.b = self._rows(zs[:, None])[:, 0]
+        self.exact = None
+        if compliance is not None and self.sens:
+            self.exact = np.linalg.inv(np.asarray(compliance, dtype=complex))      # condensed dynamic stiffness
+        self.b = self._impedance_rows(zs[:, None])[:, 0]
+        if self.exact is None:
+            self.b = np.concatenate([self.b, self._first_order(zs[:, None])[:, 0]])
 
-    def _rows(self, z):                                  # z (n_w, n_p, k, k) -> (rows, n_p) real
-        out = [self.weight * _sym_entries(z) / self.nrm[:, None, None]]
-        out[0] = out[0].transpose(0, 2, 1).reshape(-1, z.shape[1])
-        for g, h in self.sens:
+    def _impedance_rows(self, z):                        # z (n_w, n_p, k, k) -> (rows, n_p) real
+        c = (self.weight * _sym_entries(z) / self.nrm[:, None, None]).transpose(0, 2, 1).reshape(-1, z.shape[1])
+        return np.concatenate([c.real, c.imag], 0)
+
+    def _first_order(self, z, gs=None):
+        out = []
+        for c, (g, h) in enumerate(self.sens):
+            g = g if gs is None else gs[c]
             out.append(np.einsum("fsa,fpab,fsb->fp", g, z, g) / h[:, None])
         c = np.concatenate(out, 0)
         return np.concatenate([c.real, c.imag], 0)
 
-    def residual(self, z):
-        return self._rows(z[:, None])[:, 0] - self.b
+    def _solve(self, z):
+        """Receptances (n_c, n_w) and end responses (n_c, n_w, 2, k) (scaled, left mirrored)
+        of the model with the network z (scaled, n_w x k x k) at both ends."""
+        k = z.shape[-1]
+        zp = z * self.dsc[:, None] * self.dsc[None, :]
+        mirror = np.array([1.0, -1.0])[:k]
+        a = self.exact.copy()
+        a[:, :k, :k] += mirror[:, None] * zp * mirror[None, :]
+        a[:, k:2 * k, k:2 * k] += zp
+        n_c = len(self.sens)
+        rhs = np.zeros(a.shape[:2] + (n_c,), dtype=complex)
+        rhs[:, 2 * k + np.arange(n_c), np.arange(n_c)] = 1.0
+        y = np.linalg.solve(a, rhs)                       # (n_w, 2k + n_c, n_c)
+        h = np.stack([y[:, 2 * k + c, c] for c in range(n_c)])
+        g = np.stack([np.stack([mirror * y[:, :k, c], y[:, k:2 * k, c]], 1) * self.dsc for c in range(n_c)])
+        return h, g
 
-    def jacobian(self, dz):
-        return self._rows(dz)
+    def residual(self, z):
+        r = self._impedance_rows(z[:, None])[:, 0]
+        if self.exact is None:
+            return np.concatenate([r, self._first_order(z[:, None])[:, 0]]) - self.b
+        h, _ = self._solve(z)
+        e = np.concatenate([(h[c] - hc) / hc for c, (_, hc) in enumerate(self.sens)])
+        return np.concatenate([r - self.b, e.real, e.imag])
+
+    def jacobian(self, dz, z):
+        r = self._impedance_rows(dz)
+        if self.exact is None:
+            return np.concatenate([r, self._first_order(dz)], 0)
+        _, g = self._solve(z)
+        return np.concatenate([r, -self._first_order(dz, g)], 0)
 
 
 def _chol(a, scale):
@@ -499,6 +546,7 @@ def _cache_directory():
     return d
 
 
+@single_blas_thread
 def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
                           key: dict | None = None, max_dofs: int = NETWORK_DOFS) -> EndNetwork:
     """The end network (right end; mirror theta for the left) of a model built with its
@@ -512,7 +560,8 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
                              "as boundary terms on end_dofs")
     name = None
     if key is not None:
-        text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs), sort_keys=True, default=str)
+        text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT,
+                               iterations=FIT_ITERATIONS), sort_keys=True, default=str)
         name = f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
         if name in _FITTED:
             return _FITTED[name]
@@ -528,23 +577,31 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     f = fit_frequencies()
     w = 2 * np.pi * f
     term = system.boundary[0]
-    loads = np.zeros((system.n_dofs, len(load_dofs)), dtype=complex)
-    loads[np.asarray(load_dofs), np.arange(len(load_dofs))] = 1.0
-    left, right = np.asarray(end_dofs[:2]), np.asarray(end_dofs[2:])
-    mirror = np.array([1.0, -1.0])
+    dofs = np.concatenate([np.asarray(end_dofs), np.asarray(load_dofs)])
+    n_c = len(load_dofs)
+    unit = np.zeros((system.n_dofs, dofs.size), dtype=complex)
+    unit[dofs, np.arange(dofs.size)] = 1.0
     z_right = np.empty((w.size, 2, 2), dtype=complex)
-    g = np.empty((len(load_dofs), w.size, 2, 2), dtype=complex)
-    h = np.empty((len(load_dofs), w.size), dtype=complex)
-
+    compliance = np.empty((w.size, dofs.size, dofs.size), dtype=complex)
+    kh = system.hysteretic_stiffness
     for i, wi in enumerate(w):
-        z_right[i] = term.at(wi)[2:, 2:]
-        x = spla.splu(system.dynamic_stiffness(wi)).solve(loads)
-        for c, dof in enumerate(load_dofs):
-            h[c, i] = x[dof, c]
-            g[c, i, 0] = mirror * x[left, c]
-            g[c, i, 1] = x[right, c]
-    net = fit_end_network(w, z_right, port_scale=port_scale, sensitivities=list(zip(g, h)), max_dofs=max_dofs,
-                          dense_band=(880.0, 1060.0))
+        zb = term.at(wi)
+        z_right[i] = zb[2:, 2:]
+        a = system.stiffness - wi**2 * system.mass + 1j * wi * system.damping
+        if kh is not None:
+            a = a + 1j * kh
+        compliance[i] = spla.splu(sp.csc_matrix(a)).solve(unit)[dofs]   # the model without its ends
+    # the model with the exact ends: its receptances and end responses (left end mirrored)
+    cond = np.linalg.inv(compliance)
+    cond[:, :4, :4] += np.array([term.at(wi) for wi in w])
+    rhs = np.zeros((w.size, dofs.size, n_c), dtype=complex)
+    rhs[:, 4 + np.arange(n_c), np.arange(n_c)] = 1.0
+    y = np.linalg.solve(cond, rhs)
+    mirror = np.array([1.0, -1.0])
+    sens = [(np.stack([mirror * y[:, :2, c], y[:, 2:4, c]], 1), y[:, 4 + c, c]) for c in range(n_c)]
+    net = fit_end_network(w, z_right, port_scale=port_scale, sensitivities=sens, max_dofs=max_dofs,
+                          impedance_weight=IMPEDANCE_WEIGHT, dense_band=(880.0, 1060.0), compliance=compliance,
+                          max_iterations=FIT_ITERATIONS)
     margin = passivity_margin(net, w)
     if margin < -1e-9:
         raise NumericalError(f"fitted end network is not passive (margin {margin:.3g})")

@@ -1,0 +1,43 @@
+"""A native FMU of the short Model 2 with fitted passive end networks
+(ends='semi_infinite_network'), identified through fmpy and compared with the exact
+discrete analytical receptance (trackcore.analytical.discrete_receptance) and with the
+model's own frequency response (the full M, C, K with the networks, no reduction).
+
+Excitation as in test_fmu_identification.py (trackcore.fmu_validation.identify: periodic
+multisine, h = 2e-5 s, lines every 5 Hz, 20 Hz - 2 kHz)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackcore import analytical, registry
+from trackcore.parameters import TrackParameters
+
+pytestmark = pytest.mark.slow
+
+SHORT = dict(n_sleepers=9, elements_per_span=32, ends="semi_infinite_network")
+PP_BAND = (890.0, 1030.0)
+
+
+def test_native_fmu_of_the_short_model_with_network_ends(tmp_path):
+    """Identified |H| of the exported FMU: within 2 % (complex) of the model's own full
+    frequency response (reduction + identification error, the FMUs' criterion) and, by
+    magnitude, within the network's own accuracy of the analytical receptance: 6 %
+    outside 890-1030 Hz, 25 % inside (docs/end_networks.md)."""
+    pytest.importorskip("fmpy")
+    from trackcore.export import export_model
+    from trackcore.fmu_validation import identify
+
+    p = TrackParameters()
+    path, _ = export_model("fe2d", p, SHORT, out=tmp_path / "FE2DShort.fmu")
+    res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0)
+    f, h = res["frequencies"], res["receptance"]
+    keep = (f >= 20) & (f <= 2000)
+    f, h = f[keep], h[keep]
+    own = registry.receptance("fe2d", p, f, **SHORT)
+    assert np.max(np.abs(h - own) / np.abs(own)) < 0.02
+    ref = analytical.discrete_receptance(p, f)
+    err = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
+    inside = (f >= PP_BAND[0]) & (f <= PP_BAND[1])
+    assert err[~inside].max() < 0.06, f[~inside][err[~inside].argmax()]
+    assert err[inside].max() < 0.25, f[inside][err[inside].argmax()]
