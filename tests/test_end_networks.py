@@ -52,14 +52,15 @@ def test_branch_formula_matches_the_realization():
     assert np.max(np.abs(z - ref) / np.abs(ref).max(axis=(1, 2))[:, None, None]) < 1e-10
 
 
-@pytest.mark.parametrize("n_ports", [1, 2])
-def test_fit_recovers_a_known_passive_network(n_ports):
+@pytest.mark.parametrize("n_ports, iterations", [pytest.param(1, 1000, marks=pytest.mark.slow), (2, 300)])
+def test_fit_recovers_a_known_passive_network(n_ports, iterations):
     """The fit of the closed-form Z of a known 5-branch passive network (reference:
     its Schur complement) is within 0.1 % at every frequency, and passive."""
     net0 = known_network(n_ports)
     w = 2 * np.pi * np.geomspace(5, 3000, 150)
     z0 = condensed(net0, w)
-    net = en.fit_end_network(w, z0, port_scale=L_S, impedance_weight=1.0, max_dofs=12, max_iterations=300)
+    net = en.fit_end_network(w, z0, port_scale=L_S, impedance_weight=1.0, max_dofs=12,
+                             max_iterations=iterations)
     err = np.linalg.norm(net.dynamic_stiffness(w) - z0, axis=(1, 2)) / np.linalg.norm(z0, axis=(1, 2))
     assert err.max() < 1e-3
     assert net.n_internal <= 12

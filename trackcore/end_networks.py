@@ -54,7 +54,7 @@ NETWORK_DOFS = 20
 #: Weight of the relative impedance error beside the receptance error in the models' fits.
 IMPEDANCE_WEIGHT = 0.2
 #: Least-squares evaluations of the models' fits.
-FIT_ITERATIONS = 800
+FIT_ITERATIONS = 2000
 #: Version of the fit; part of the cache key (bump it when the fit changes).
 FIT_VERSION = "end-network-2"
 
@@ -393,6 +393,8 @@ class _Objective:
         for c, (g, h) in enumerate(self.sens):
             g = g if gs is None else gs[c]
             out.append(np.einsum("fsa,fpab,fsb->fp", g, z, g) / h[:, None])
+        if not out:
+            return np.zeros((0, z.shape[1]))
         c = np.concatenate(out, 0)
         return np.concatenate([c.real, c.imag], 0)
 
