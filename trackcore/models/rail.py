@@ -205,7 +205,7 @@ class RailMesh:
             raise ParameterError(
                 f"elements_per_span must be even for a mid-span load (a node at mid-span), got {elements_per_span!r}")
         if ends not in END_OPTIONS:
-            raise ParameterError(f"ends must be 'free', 'absorbing' or 'semi_infinite_network' (time domain too), or "
+            raise ParameterError(f"ends must be 'free' or 'absorbing' or 'semi_infinite_network' (time domain too), or "
                                  f"'semi_infinite' or 'semi_infinite_analytical' (frequency domain only), got {ends!r}")
         mesh = cls(sleeper_spacing=params.sleeper_spacing, n_sleepers=int(n_sleepers),
                    elements_per_span=int(elements_per_span), load_position=load_position, ends=ends,
