@@ -122,9 +122,12 @@ def real_modal_form(state_space, *, max_condition: float = 1e10, pair_tolerance:
         used[i] = used[j] = True
         pairs.append(i if lam[i].imag > 0 else j)
 
-    for i in reals:  # real modes: the eigenvector is real, so are its input and output weights
+    # real modes: the eigenvector is real, so are its input and output weights; V^{-1} B is
+    # formed in complex arithmetic, so its imaginary part is round-off up to ~cond(V) eps
+    real_tolerance = max(1e-8, 100.0 * condition * np.finfo(float).eps)
+    for i in reals:
         for what, w in (("input", Bm[i]), ("output", Cm[:, i])):
-            if np.any(np.abs(w.imag) > 1e-8 * max(np.abs(w).max(), np.finfo(float).tiny)):
+            if np.any(np.abs(w.imag) > real_tolerance * max(np.abs(w).max(), np.finfo(float).tiny)):
                 raise ArithmeticError(f"real eigenvalue {lam[i].real:.6g} has complex {what} weights")
 
     p_idx = np.array(pairs, dtype=int)
