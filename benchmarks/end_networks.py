@@ -5,7 +5,7 @@ Prints the largest magnitude error |(|H| - |H_an|)| / |H_an| on the paper's 400 
 10 Hz - 2 kHz outside and inside 890-1030 Hz, for the full model (frequency response of
 M, C, K with the networks), its reduced state space (what the FMUs step) and, with
 ``--fmu``, a native FMU exported and identified through fmpy (20 Hz - 2 kHz, multisine,
-h = 2e-5 s); beside the earlier figures of the free/absorbing ends.  Also the network
+h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
 size and the fit time (first build: the fit; then the cache), with the load average.
 
 Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 32] [--fmu]
@@ -28,7 +28,7 @@ BAND = (890.0, 1030.0)
 #: before this work, not re-measured here): (label, out-of-band %, in-band %).
 EARLIER = [("absorbing ends, 31 sleepers (19.5 m), n = 16, frequency domain", "4.8", "17.9"),
            ("absorbing ends, 31 sleepers (19.5 m), n = 8, frequency domain", "5.5", "23.9 (963 Hz)"),
-           ("FE2DTrack.fmu (67 sleepers, absorbing, n = 8), identified", "-", "3.55 (1040 Hz)")]
+           ("FE2DTrack.fmu (67 sleepers, absorbing, n = 8), identified", "3.55 (1040 Hz)", "<= 3.55")]
 
 
 def errors(f, h, ref):
@@ -78,12 +78,14 @@ def main(argv=None):
             path, _ = export_model("fe2d", p, opts, out=os.path.join(d, "FE2DShort.fmu"))
             t_export = time.perf_counter() - t1
             t1 = time.perf_counter()
-            res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0)
+            res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0, transient_periods=12)
             fi, hi = res["frequencies"], res["receptance"]
             keep = (fi >= 20) & (fi <= 2000)
             rows.append(("network ends, native FMU identified (20 Hz - 2 kHz)",
                          *errors(fi[keep], hi[keep], analytical.discrete_receptance(p, fi[keep]))))
-            print(f"FMU: export {t_export:.1f} s, identification {time.perf_counter() - t1:.1f} s")
+            print(f"FMU: export {t_export:.1f} s, identification {time.perf_counter() - t1:.1f} s (12 transient "
+                  f"periods), periodicity error {res['periodicity_error']:.2g}")
+    print(f"slowest pole of the reduced model: {ss.poles().real.max():.3g} 1/s")
     w = max(len(r[0]) for r in rows + EARLIER)
     print(f"\n{'case':<{w}} | {'max error outside 890-1030 Hz %':>32} | {'inside %':>18}")
     for label, out, inside in EARLIER + rows:

@@ -54,7 +54,7 @@ NETWORK_DOFS = 20
 #: Weight of the relative impedance error beside the receptance error in the models' fits.
 IMPEDANCE_WEIGHT = 0.2
 #: Least-squares evaluations of the models' fits.
-FIT_ITERATIONS = 2000
+FIT_ITERATIONS = 5000
 #: Version of the fit; part of the cache key (bump it when the fit changes).
 FIT_VERSION = "end-network-2"
 

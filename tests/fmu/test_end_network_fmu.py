@@ -20,24 +20,27 @@ PP_BAND = (890.0, 1030.0)
 
 
 def test_native_fmu_of_the_short_model_with_network_ends(tmp_path):
-    """Identified |H| of the exported FMU: within 2 % (complex) of the model's own full
+    """Identified H of the exported FMU: within 2 % (complex) of the model's own full
     frequency response (reduction + identification error, the FMUs' criterion) and, by
-    magnitude, within the network's own accuracy of the analytical receptance: 6 %
-    outside 890-1030 Hz, 25 % inside (docs/end_networks.md)."""
+    magnitude, within the 3 % goal of the analytical receptance outside 890-1030 Hz;
+    inside, 3.5 % (measured 3.33 % at 960 Hz: the goal is missed there,
+    docs/end_networks.md).  The fit (minutes) is reused from this process or the disk
+    cache ($TRACKCORE_CACHE)."""
     pytest.importorskip("fmpy")
     from trackcore.export import export_model
     from trackcore.fmu_validation import identify
 
     p = TrackParameters()
     path, _ = export_model("fe2d", p, SHORT, out=tmp_path / "FE2DShort.fmu")
-    res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0)
+    res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0, transient_periods=12)
     f, h = res["frequencies"], res["receptance"]
     keep = (f >= 20) & (f <= 2000)
     f, h = f[keep], h[keep]
     own = registry.receptance("fe2d", p, f, **SHORT)
-    assert np.max(np.abs(h - own) / np.abs(own)) < 0.02
+    e_own = np.abs(h - own) / np.abs(own)
+    assert e_own.max() < 0.02, (f[e_own.argmax()], e_own.max())
     ref = analytical.discrete_receptance(p, f)
     err = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
     inside = (f >= PP_BAND[0]) & (f <= PP_BAND[1])
-    assert err[~inside].max() < 0.06, f[~inside][err[~inside].argmax()]
-    assert err[inside].max() < 0.25, f[inside][err[inside].argmax()]
+    assert err[~inside].max() < 0.03, f[~inside][err[~inside].argmax()]
+    assert err[inside].max() < 0.035, f[inside][err[inside].argmax()]
