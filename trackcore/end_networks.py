@@ -30,7 +30,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize as so
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -255,6 +254,10 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     (n_omega, 2k + n_c, 2k + n_c) receptances [m/N ...] of the model without ends at
     (left end dofs, right end dofs, the n_c load dofs of ``sensitivities``): the
     least-squares stage then fits the exact receptance error, not its first order."""
+    # here, not at the top: loaded, scipy.optimize makes a C host of an FMU segfault at exit
+    # (see trackcore.fmi.wheel)
+    import scipy.optimize as so
+
     t0 = time.perf_counter()
     w = np.asarray(omega, dtype=float)
     zt = np.asarray(z_target, dtype=complex)
