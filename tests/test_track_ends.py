@@ -16,27 +16,31 @@ from trackcore.track_ends import TrackEnds, analytical_end_stiffness, fe_end_sti
 P = TrackParameters()
 
 
-def _bloch_receptance(params, f_hz, elements_per_span, load_node, n_cells=4096):
+def _bloch_receptance(params, f_hz, elements_per_span, load_node, n_cells=4096, rail_element="iie"):
     """Receptance [m/N] at rail node ``load_node`` (0 = above a sleeper) of the infinite
     periodic Model 2 FE track by the Floquet-Bloch sum over n_cells wavenumbers of one
     bay's Bloch-reduced dynamic stiffness (the exact response of a closed ring of n_cells
-    bays): no transfer matrix, no wave split, no end stiffness."""
+    bays): no transfer matrix, no wave split, no end stiffness.  The bay's element
+    interior dofs (``rail_element``) stay in the bay."""
     L, n = params.sleeper_spacing, elements_per_span
-    k, kh, m = rail_matrices(params, np.linspace(0.0, L, n + 1))
+    k, kh, m = rail_matrices(params, np.linspace(0.0, L, n + 1), rail_element)
     k, m = (k + 1j * kh).toarray(), m.toarray()
+    n_bay = k.shape[0]                  # 2 (n + 1) nodal dofs, then the interiors
+    n_red = n_bay - 2                   # node n is node 0 of the next bay
     kappa_l = 2 * np.pi * np.arange(n_cells) / n_cells
+    keep = np.r_[np.arange(2 * n), np.arange(2 * n + 2, n_bay)]
     out = []
     for f in np.atleast_1d(f_hz):
         w = 2 * np.pi * f
         d = k - w**2 * m
         d[0, 0] += an.support_dynamic_stiffness(params, w)
-        t = np.zeros((n_cells, 2 * n + 2, 2 * n), complex)
-        t[:, np.arange(2 * n), np.arange(2 * n)] = 1.0
+        t = np.zeros((n_cells, n_bay, n_red), complex)
+        t[:, keep, np.arange(n_red)] = 1.0
         t[:, 2 * n, 0] = t[:, 2 * n + 1, 1] = np.exp(1j * kappa_l)
         db = np.conj(np.swapaxes(t, 1, 2)) @ d @ t
-        e = np.zeros(2 * n, complex)
+        e = np.zeros(n_red, complex)
         e[2 * load_node] = 1.0
-        out.append(np.mean(np.linalg.solve(db, np.broadcast_to(e[:, None], (n_cells, 2 * n, 1)))[:, 2 * load_node, 0]))
+        out.append(np.mean(np.linalg.solve(db, np.broadcast_to(e[:, None], (n_cells, n_red, 1)))[:, 2 * load_node, 0]))
     return np.array(out)
 
 
@@ -102,17 +106,25 @@ def test_analytical_ends_at_one_sleeper_give_the_discrete_receptance():
 
 
 # ------------------------------------------------------------------ a short model is the infinite FE track
+@pytest.mark.parametrize("rail_element", ["iie", "p2"])
 @pytest.mark.parametrize("load_position,node", [("sleeper", 0), ("midspan", 4)])
-def test_short_model_equals_infinite_fe_track_to_round_off(load_position, node):
+def test_short_model_equals_infinite_fe_track_to_round_off(load_position, node, rail_element):
     """Reference: the infinite periodic FE track of the same mesh by an independent method,
     the Floquet-Bloch wavenumber sum over 4096 bays (_bloch_receptance).  Model 2 with 5
     sleepers and ends='semi_infinite' equals it to 1e-9 (relative), above a sleeper and at
-    mid-span, including f_pp's neighbourhood."""
+    mid-span, including f_pp's neighbourhood, with the IIE and the p2 rail element.  At the
+    p2 mesh's own pinned-pinned frequency (942 Hz, converged; the IIE's 951 Hz passes 1e-9)
+    the undamped pinned-pinned wave has the double Floquet multiplier -1 and the ring of
+    4096 bays converges slowly to the infinite track: 1e-6 there (measured 1.7e-7)."""
     f = np.array([10.0, 120.0, 600.0, 900.0, 942.0, 951.0, 1200.0, 2000.0])
     h = registry.receptance("fe2d", P, f, n_sleepers=5, elements_per_span=8, load_position=load_position,
-                            ends="semi_infinite")
-    ref = _bloch_receptance(P, f, 8, node)
-    assert np.abs(h / ref - 1).max() < 1e-9
+                            ends="semi_infinite", rail_element=rail_element)
+    ref = _bloch_receptance(P, f, 8, node, rail_element=rail_element)
+    err = np.abs(h / ref - 1)
+    if rail_element == "p2":            # 942 Hz: the p2 mesh's own pinned-pinned frequency
+        assert err[4] < 1e-6
+        err = np.delete(err, 4)
+    assert err.max() < 1e-9
 
 
 def test_round_off_at_the_clamped_span_resonance():
@@ -127,7 +139,8 @@ def test_round_off_at_the_clamped_span_resonance():
     f0 = np.sqrt(lam[0]) / (2 * np.pi)
     assert 1000 < f0 < 2000
     f = f0 + np.array([-1e-3, 0.0, 1e-9])
-    h = fe2d.build(P, n_sleepers=3, elements_per_span=8, ends="semi_infinite").receptance(f)[:, 0, 0]
+    h = fe2d.build(P, n_sleepers=3, elements_per_span=8, ends="semi_infinite",
+                   rail_element="iie").receptance(f)[:, 0, 0]
     assert np.abs(h / _bloch_receptance(P, f, 8, 0) - 1).max() < 1e-9
 
 
@@ -256,3 +269,18 @@ def test_export_refuses_semi_infinite_ends(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "frequency-domain only" in err[0], err
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("ends", ["semi_infinite", "semi_infinite_analytical"])
+@pytest.mark.parametrize("n_sleepers", [3, 9])
+@pytest.mark.parametrize("load_position", ["sleeper", "midspan"])
+def test_short_model_within_one_percent_of_the_infinite_track(ends, n_sleepers, load_position):
+    """Reference: the exact receptance of the infinite discretely supported Timoshenko rail
+    (analytical.discrete_receptance).  Model 2 with the default mesh and rail element (p2,
+    n = 8) on 3 or 9 sleepers with semi-infinite ends is within 1 % of it in magnitude on
+    the 400-point grid 10 Hz - 2 kHz, the pinned-pinned band included (measured: at most
+    0.12 %, at mid-span)."""
+    f = log_frequencies()
+    ref = np.ravel(registry.receptance("analytical_discrete", P, f, load_position=load_position))
+    h = np.ravel(registry.receptance("fe2d", P, f, n_sleepers=n_sleepers, ends=ends, load_position=load_position))
+    assert np.max(np.abs(np.abs(h) / np.abs(ref) - 1)) < 0.01

@@ -89,7 +89,7 @@ class TrackEnds:
     in rad/s."""
 
     def __init__(self, params: TrackParameters, kind: str = "fe", *, elements_per_span: int = 8,
-                 seat_stiffness: SeatStiffness | None = None, n_rails: int = 1):
+                 seat_stiffness: SeatStiffness | None = None, n_rails: int = 1, rail_element: str = "iie"):
         if kind not in END_TYPES:
             raise ParameterError(f"kind must be one of {END_TYPES}, got {kind!r}")
         _check(0.0, "right", n_rails)
@@ -99,9 +99,10 @@ class TrackEnds:
             n = int(elements_per_span)
             if isinstance(elements_per_span, bool) or n != elements_per_span or n < 1:
                 raise ParameterError(f"elements_per_span must be an integer >= 1, got {elements_per_span!r}")
-            ke, khe, me = rail_matrices(params, np.array([0.0, params.sleeper_spacing / n]))
+            ke, khe, me = rail_matrices(params, np.array([0.0, params.sleeper_spacing / n]), rail_element)
             self._element = ((ke + 1j * khe).toarray(), me.toarray())     # all elements of a span are equal
         self.elements_per_span = int(elements_per_span)
+        self.rail_element = rail_element
 
     # ---------------------------------------------------------------- FE semi-infinite track
     def span_face_stiffness(self, omega) -> np.ndarray:
@@ -113,9 +114,11 @@ class TrackEnds:
             raise ParameterError("span_face_stiffness needs kind='fe'")
         if "_rail" not in self.__dict__:
             n = self.elements_per_span
-            k, kh, m = rail_matrices(self.params, np.linspace(0.0, self.params.sleeper_spacing, n + 1))
+            k, kh, m = rail_matrices(self.params, np.linspace(0.0, self.params.sleeper_spacing, n + 1),
+                                     self.rail_element)
             k, m = (k + 1j * kh).toarray(), m.toarray()
-            b, r = np.array([0, 1, 2 * n, 2 * n + 1]), np.arange(2, 2 * n)
+            b = np.array([0, 1, 2 * n, 2 * n + 1])
+            r = np.setdiff1d(np.arange(k.shape[0]), b)           # inner nodes and element interiors
             self._rail = tuple((a[np.ix_(b, b)], a[np.ix_(b, r)], a[np.ix_(r, b)], a[np.ix_(r, r)]) for a in (k, m))
         w2 = np.asarray(omega, dtype=float)[..., None, None] ** 2
         (kbb, kbr, krb, krr), (mbb, mbr, mrb, mrr) = self._rail
@@ -131,7 +134,10 @@ class TrackEnds:
         # elements per span: the span's transfer matrix, without the span's face stiffness (which is
         # singular at the clamped-span resonances, 1357 Hz for Table 1)
         ke, me = self._element
-        de = (ke[None] - w[:, None, None] ** 2 * me[None]) / (f0 * np.outer(np.tile(d[:2], 2), np.tile(d[:2], 2)))
+        de = ke[None] - w[:, None, None] ** 2 * me[None]
+        if de.shape[-1] > 4:                 # the element's interior (bubble) dofs, condensed exactly
+            de = de[:, :4, :4] - de[:, :4, 4:] @ np.linalg.solve(de[:, 4:, 4:], de[:, 4:, :4])
+        de = de / (f0 * np.outer(np.tile(d[:2], 2), np.tile(d[:2], 2)))
         span = np.linalg.matrix_power(face_transfer_matrix(de), self.elements_per_span)
         T = np.zeros((w.size, 2 * k, 2 * k), dtype=complex)
         for r in range(nr):                  # state (u, f) = (w_1, theta_1, w_2, ..., F_1, M_1, F_2, ...)
@@ -213,15 +219,15 @@ class TrackEnds:
 
 def fe_end_stiffness(params: TrackParameters, omega: float, *, elements_per_span: int = 8,
                      seat_stiffness: SeatStiffness | None = None, n_rails: int = 1,
-                     side: str = "right") -> np.ndarray:
+                     side: str = "right", rail_element: str = "iie") -> np.ndarray:
     """End dynamic stiffness Z [N/m, N, N m per rad] (2 n_rails square; dofs w, theta
     per rail) of the semi-infinite FE track beyond a cut at a sleeper, at ``omega``
-    [rad/s]: bays of ``elements_per_span`` IIE rail elements and the support
+    [rad/s]: bays of ``elements_per_span`` rail elements (``rail_element``) and the support
     ``seat_stiffness(omega)`` [N/m] at the far end, going to +x (``side="right"``: the
     model's last node) or -x ("left": its first).  Default support: Model 2's."""
     _check(omega, side, n_rails)
     zl, zr = TrackEnds(params, "fe", elements_per_span=elements_per_span, seat_stiffness=seat_stiffness,
-                       n_rails=n_rails).pair(omega)
+                       n_rails=n_rails, rail_element=rail_element).pair(omega)
     return zr if side == "right" else zl
 
 
@@ -252,7 +258,7 @@ def model_ends(params: TrackParameters, mesh, rail_offsets=(0,), seat_stiffness:
     if kind is None:
         return None
     ends = TrackEnds(params, kind, elements_per_span=mesh.elements_per_span, seat_stiffness=seat_stiffness,
-                     n_rails=len(rail_offsets))
+                     n_rails=len(rail_offsets), rail_element=mesh.rail_element)
     first, last = mesh.end_dofs
     dofs = tuple(int(o + d) for end in (first, last) for o in rail_offsets for d in end)
     return BoundaryStiffness(dofs, ends.block, f"semi-infinite track ends (ends={mesh.ends!r})", batch=ends.blocks)

@@ -7,7 +7,8 @@ a sleeper or at mid-span).  Each sleeper is a point mass M_s/2 joined to its rai
 (k_p, c_p) and to rigid ground by the ballast (k_b, c_b).
 
 dofs: rail node i -> (w_i, theta_i) at 2i, 2i+1 (w positive down [m], theta [rad]);
-sleeper j -> 2 n_nodes + j (positive down [m]).
+then the rail's interior element dofs (rail_element; RailMesh.n_dofs rail dofs in all);
+sleeper j -> n_rail + j (positive down [m]).
 """
 from __future__ import annotations
 
@@ -31,8 +32,10 @@ def dof_count(params: TrackParameters, **options) -> tuple[int, float]:
     (size estimates; options unvalidated).  Fill: nonzeros of the sparse LU per dof
     (measured 7; 30 kept as a margin)."""
     n_sleepers = int(options.get("n_sleepers", 67))
+    n_rail = RailMesh.dof_count(n_sleepers, options.get("elements_per_span", 8),
+                                options.get("rail_element", RAIL_OPTIONS["rail_element"].default))
     extra = 2 * MAX_NETWORK_DOFS if options.get("ends") == "semi_infinite_network" else 0
-    return 2 * RailMesh.node_count(n_sleepers, options.get("elements_per_span", 8)) + n_sleepers + extra, 30.0
+    return n_rail + n_sleepers + extra, 30.0
 
 
 def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS, **options) -> SecondOrderSystem:
@@ -46,12 +49,12 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
         return _with_end_networks(p, absorbing_end_factors, options)
     mesh = RailMesh.from_options(p, **options)
     t = table2_inputs(p, "fe2d")
-    n_sleepers, n_nodes = mesh.n_sleepers, mesh.n_nodes
-    n = 2 * n_nodes + n_sleepers
+    n_sleepers, n_rail = mesh.n_sleepers, mesh.n_dofs
+    n = n_rail + n_sleepers
     k_rail, kh_rail, m_rail = mesh.matrices(p)
 
     seat = 2 * mesh.seat_nodes                      # w dof of the rail node above sleeper j
-    slp = 2 * n_nodes + np.arange(n_sleepers)       # sleeper dofs
+    slp = n_rail + np.arange(n_sleepers)            # sleeper dofs
 
     def springs(k_pad, k_bal):
         r = np.concatenate([seat, seat, slp, slp, slp])
@@ -71,7 +74,7 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
     c_rail = mesh.end_damping(p, absorbing_end_factors)
     if c_rail is not None:
         damping = damping + sp.diags(np.concatenate([c_rail, np.zeros(n_sleepers)]))
-    mass = grow(m_rail) + sp.diags(np.concatenate([np.zeros(2 * n_nodes), np.full(n_sleepers, t.sleeper_mass)]))
+    mass = grow(m_rail) + sp.diags(np.concatenate([np.zeros(n_rail), np.full(n_sleepers, t.sleeper_mass)]))
 
     b = np.zeros((n, 1))
     b[2 * mesh.load_node, 0] = 1.0
@@ -80,6 +83,7 @@ def build(params: TrackParameters, *, absorbing_end_factors=END_DASHPOT_FACTORS,
         mass=mass, damping=damping.tocsr(), stiffness=stiffness, hysteretic_stiffness=hysteretic,
         input_matrix=b, output_matrix=b.T, info=dict(model="fe2d", **mesh.info()),
         boundary=() if ends is None else (ends,),
+        element_interior=mesh.interior_dofs,
     )
 
 
@@ -93,7 +97,7 @@ def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) 
     mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
     loads = [2 * mid] + ([2 * (mid + mesh.elements_per_span // 2)] if mesh.elements_per_span % 2 == 0 else [])
     key = dict(model="fe2d", params=params.resolved(), n_sleepers=mesh.n_sleepers,
-               elements_per_span=mesh.elements_per_span, loads=loads)
+               elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads)
     net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key)
     mass, damping, stiffness, extra = append_networks(
         exact.mass, exact.damping, exact.stiffness, [(net.mirrored((1.0, -1.0)), (l0, l1)), (net, (r0, r1))])
