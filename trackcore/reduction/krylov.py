@@ -152,6 +152,11 @@ class _Reducer:
                 resT = np.tile(FT, (nc, 1)) - (coef.real @ PVall.T + 1j * (coef.imag @ PVall.T))
                 ys = [_solve_rows(live[j][1], resT).reshape(nc, mp, n) for j in js]
                 WT = np.concatenate(ys, axis=1)                    # W^T: (nc, q, n)
+                # unit columns: E does not change, but the pseudo-inverse's cut-off is then
+                # relative to a well-scaled W^T Z W (columns of very different norms made it
+                # drop real directions and report a small estimate for a large error)
+                norms = np.linalg.norm(WT, axis=2, keepdims=True)
+                WT = WT / np.where(norms > 0, norms, 1.0)
                 q = WT.shape[1]
                 W2 = WT.reshape(nc * q, n)
                 wf = w[ii][:, None, None]
