@@ -8,18 +8,19 @@ M, C, K with the networks), its reduced state space (what the FMUs step) and, wi
 h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
 size and the fit time (first build: the fit; then the cache), with the load average.
 
-Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 32] [--fmu]
+Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 8] [--fmu] [--ship]
 """
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import tempfile
 import time
 
 import numpy as np
 
-from trackcore import analytical, registry
+from trackcore import analytical, end_networks, registry
 from trackcore.parameters import TrackParameters
 from trackcore.system import log_frequencies
 
@@ -28,7 +29,9 @@ BAND = (890.0, 1030.0)
 #: before this work, not re-measured here): (label, out-of-band %, in-band %).
 EARLIER = [("absorbing ends, 31 sleepers (19.5 m), n = 16, frequency domain", "4.8", "17.9"),
            ("absorbing ends, 31 sleepers (19.5 m), n = 8, frequency domain", "5.5", "23.9 (963 Hz)"),
-           ("FE2DTrack.fmu (67 sleepers, absorbing, n = 8), identified", "3.55 (1040 Hz)", "<= 3.55")]
+           ("FE2DTrack.fmu (67 sleepers, absorbing, n = 8), identified", "3.55 (1040 Hz)", "<= 3.55"),
+           ("network ends before (9 sleepers, IIE n = 32), full model, load sleeper", "2.51 (509 Hz)", "3.16 (963 Hz)"),
+           ("network ends before, native FMU identified", "2.51 (510 Hz)", "3.29 (960 Hz)")]
 
 
 def errors(f, h, ref):
@@ -42,8 +45,10 @@ def errors(f, h, ref):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sleepers", type=int, default=9)
-    ap.add_argument("--elements", type=int, default=32)
+    ap.add_argument("--elements", type=int, default=8)
     ap.add_argument("--fmu", action="store_true", help="also export and identify a native FMU (minutes)")
+    ap.add_argument("--ship", action="store_true",
+                    help="copy the fitted network into the package's shipped fits (maintainers, Table 1 parameters)")
     args = ap.parse_args(argv)
     p = TrackParameters()
     opts = dict(n_sleepers=args.sleepers, elements_per_span=args.elements, ends="semi_infinite_network")
@@ -59,6 +64,10 @@ def main(argv=None):
           f"{system.info['n_network_dofs']} network dofs ({net['n_internal']} per end); build {t_build:.1f} s "
           f"(fit {net.get('fit_time_s', float('nan')):.1f} s, cache {net.get('cache')}); passivity margin "
           f"{net['passivity_margin']:.2g}")
+    if args.ship:
+        name = net["file_name"]
+        shutil.copyfile(os.path.join(end_networks._cache_directory(), name), os.path.join(end_networks.SHIPPED_FITS, name))
+        print(f"shipped {name}")
     for position in ("sleeper", "midspan"):
         ref = analytical.discrete_receptance(p, f, position)
         sys_ = system if position == "sleeper" else registry.build_system("fe2d", p, load_position=position, **opts)

@@ -16,8 +16,9 @@ from trackcore.parameters import ParameterError, TrackParameters
 from trackcore.statespace import ZohStepper
 
 L_S = 0.65
-#: The short Model 2 of the tests and docs: 9 sleepers (5.2 m), 32 rail elements per span.
-SHORT = dict(n_sleepers=9, elements_per_span=32, ends="semi_infinite_network")
+#: The short Model 2 of the tests and docs: 9 sleepers (5.2 m), the default mesh (8 p2
+#: elements per span); its networks are shipped with the package (no fit in the tests).
+SHORT = dict(n_sleepers=9, elements_per_span=8, ends="semi_infinite_network")
 
 
 def known_network(n_ports=2):
@@ -67,6 +68,61 @@ def test_fit_recovers_a_known_passive_network(n_ports, iterations):
     assert en.passivity_margin(net, w) > -1e-12
 
 
+@pytest.fixture(scope="module")
+def small_fit_data():
+    """Fit data of a 3-sleeper IIE Model 2 (n = 4) on every third fit frequency."""
+    from trackcore.models.rail import RailMesh
+
+    p = TrackParameters()
+    opts = dict(n_sleepers=3, elements_per_span=4, rail_element="iie", ends="semi_infinite")
+    exact = registry.build_system("fe2d", p, **opts)
+    (l0, l1), (r0, r1) = RailMesh.from_options(p, **opts).end_dofs
+    w, z, sens, comp = en.model_fit_data(exact, [8], (l0, l1, r0, r1))
+    pick = slice(None, None, 3)
+    return w[pick], z[pick], [(g[pick], h[pick]) for g, h in sens], comp[pick]
+
+
+def _fit_small(data, **kw):
+    w, z, sens, comp = data
+    return en.fit_end_network(w, z, port_scale=L_S, sensitivities=sens, compliance=comp, max_dofs=4,
+                              max_iterations=60, round_iterations=60, dense_band=(880.0, 1060.0), **kw)
+
+
+@pytest.mark.slow
+def test_minimax_rounds_lower_the_largest_receptance_error(small_fit_data):
+    """Lawson reweighting rounds (a 4-dof network cannot match the end exactly): the
+    largest relative receptance error of the model with the network (against the model
+    with the exact ends, the fit's own reference computed by the compliance solve) drops
+    by at least 20 % from the plain least-squares fit with the same first run."""
+    plain = _fit_small(small_fit_data)
+    rounds = _fit_small(small_fit_data, minimax_rounds=4)
+    assert rounds.info["best_round"] > 0
+    assert rounds.info["largest_fit_error"] < 0.8 * plain.info["largest_fit_error"]
+
+
+@pytest.mark.slow
+def test_slowest_rate_bounds_every_branch_relaxation(small_fit_data):
+    """With ``slowest_rate`` = 5000 rad/s every branch's (k + g)/(c + d) is within 1 % of
+    it or above (a penalty, so not exactly); without it the same fit has a slower branch
+    (2127 rad/s measured), so the bound is active."""
+    rate = 5000.0
+    net = _fit_small(small_fit_data, slowest_rate=rate)
+    rates = (net.coupling_stiffness + net.ground_stiffness) / (net.coupling_damping + net.ground_damping)
+    assert rates.min() > 0.99 * rate
+    free = _fit_small(small_fit_data)
+    free_rates = (free.coupling_stiffness + free.ground_stiffness) / (free.coupling_damping + free.ground_damping)
+    assert free_rates.min() < 0.99 * rate
+
+
+def test_saved_network_loads_identically(tmp_path):
+    """save_network / load_network: the same arrays, the same Z."""
+    net = known_network()
+    en.save_network(net, tmp_path / "net.npz")
+    back = en.load_network(tmp_path / "net.npz")
+    w = 2 * np.pi * np.geomspace(5, 3000, 30)
+    assert np.array_equal(back.dynamic_stiffness(w), net.dynamic_stiffness(w))
+
+
 def test_network_is_passive_by_construction():
     """Im Z(omega) >= 0 (e^{i omega t}: the end absorbs power) and M, C, K symmetric PSD."""
     net = known_network()
@@ -102,6 +158,10 @@ def test_refusals():
     w = 2 * np.pi * np.geomspace(5, 3000, 20)
     with pytest.raises(ParameterError, match="max_dofs"):
         en.fit_end_network(w, condensed(net, w), max_dofs=0)
+    with pytest.raises(ParameterError, match="minimax_rounds"):
+        en.fit_end_network(w, condensed(net, w), minimax_rounds=2)
+    with pytest.raises(ParameterError, match="slowest_rate"):
+        en.fit_end_network(w, condensed(net, w), slowest_rate=-1.0)
     with pytest.raises(ParameterError, match="z_target"):
         en.fit_end_network(w, np.ones((20, 3, 3)))
     for model in ("fe3d_rigid_sleeper", "fe3d_ballast"):
@@ -142,7 +202,7 @@ def test_short_model_matches_the_infinite_track(short_model, paper_grid):
         assert err[inside].max() < 0.035, (position, paper_grid[inside][err[inside].argmax()], err[inside].max())
     info = short_model.info["end_network"]
     assert info["passivity_margin"] > -1e-9
-    assert short_model.info["n_network_dofs"] <= 2 * en.NETWORK_DOFS
+    assert short_model.info["n_network_dofs"] <= 2 * (en.NETWORK_DOFS + en.BAND_BRANCHES)
 
 
 @pytest.mark.slow

@@ -38,8 +38,9 @@ from .parameters import NumericalError, ParameterError
 from .system import SecondOrderSystem
 
 __all__ = ["EndNetwork", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
-           "fit_frequencies", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
-           "IMPEDANCE_WEIGHT", "FIT_ITERATIONS"]
+           "fit_frequencies", "model_fit_data", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
+           "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
+           "save_network", "load_network"]
 
 #: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
 FIT_BAND = (5.0, 3000.0)
@@ -48,14 +49,32 @@ FIT_BAND = (5.0, 3000.0)
 PINNED_PINNED_BAND = (860.0, 1100.0)
 #: Largest number of internal dofs of one end network (a fit asks for at most this).
 MAX_NETWORK_DOFS = 40
-#: Internal dofs per end of the networks the models attach.
+#: Internal dofs per end of the networks the models attach (the dictionary's, then the band
+#: branches).
 NETWORK_DOFS = 20
 #: Weight of the relative impedance error beside the receptance error in the models' fits.
 IMPEDANCE_WEIGHT = 0.2
 #: Least-squares evaluations of the models' fits.
 FIT_ITERATIONS = 5000
+#: The models' fit after the dictionary start and its FIT_ITERATIONS least-squares
+#: evaluations: stages (Lawson rounds, evaluations per least-squares run), each stage
+#: restarting from the last network with equal weights.
+FIT_STAGES = ((6, 400), (8, 400), (10, 400))
+#: Then BAND_BRANCHES lightly damped branches (resonances evenly over BAND_BRANCH_HZ [Hz],
+#: damping ratio 0.01, springs 3e-4 x the median |Z_ww|: they start with no effect) are
+#: added for a last stage of BAND_STAGE: the pinned-pinned band's stop-band edges.
+BAND_BRANCHES = 6
+BAND_BRANCH_HZ = (935.0, 990.0)
+BAND_STAGE = (10, 400)
+#: Smallest and largest relaxation rate [rad/s] of a branch (1 Hz, 30 kHz): no nearly free
+#: slow mode, no stiff pair of modes.
+SLOWEST_RATE = 2 * np.pi
+FASTEST_RATE = 2 * np.pi * 3e4
 #: Version of the fit; part of the cache key (bump it when the fit changes).
-FIT_VERSION = "end-network-2"
+FIT_VERSION = "end-network-3"
+#: Networks fitted for the Table 1 parameters, shipped with the package (same file names
+#: as the cache: the fit's key).
+SHIPPED_FITS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "end_network_fits")
 
 #: Networks fitted in this process, by cache key.
 _FITTED: dict[str, "EndNetwork"] = {}
@@ -240,7 +259,8 @@ def _sym_entries(z):
 @single_blas_thread
 def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=None, impedance_weight: float = 0.2,
                     max_dofs: int = 20, n_directions: int = 8, dense_band=None, max_iterations: int = 200,
-                    compliance=None) -> EndNetwork:
+                    compliance=None, start: "EndNetwork | None" = None, minimax_rounds: int = 0,
+                    round_iterations: int = 300, slowest_rate: float = 0.0) -> EndNetwork:
     """Fit an :class:`EndNetwork` to the end dynamic stiffness ``z_target`` [N/m, N, N m]
     (n_omega, k, k) sampled at ``omega`` [rad/s] (k = 1 or 2: w, theta).
 
@@ -253,7 +273,13 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     a dense grid over ``dense_band`` [Hz] (e.g. the pinned-pinned band).  ``compliance``:
     (n_omega, 2k + n_c, 2k + n_c) receptances [m/N ...] of the model without ends at
     (left end dofs, right end dofs, the n_c load dofs of ``sensitivities``): the
-    least-squares stage then fits the exact receptance error, not its first order."""
+    least-squares stage then fits the exact receptance error, not its first order.
+    ``start``: a network to refine (skips the dictionary stage).  ``minimax_rounds``:
+    further least-squares runs of ``round_iterations`` evaluations, each reweighting the
+    receptance rows by their error (Lawson), towards the smallest largest error.
+    ``slowest_rate`` [rad/s]: each branch's relaxation rate (k_j + g_j)/(c_j + d_j) is
+    held above it, and (c_j + d_j)/m_j below :data:`FASTEST_RATE`, by a penalty (no
+    nearly free slow mode, no stiff pair of modes)."""
     # here, not at the top: loaded, scipy.optimize makes a C host of an FMU segfault at exit
     # (see trackcore.fmi.wheel)
     import scipy.optimize as so
@@ -269,11 +295,78 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
         raise ParameterError(f"max_dofs must be an integer in [1, {MAX_NETWORK_DOFS}], got {max_dofs!r}")
     if not (np.isfinite(port_scale) and port_scale > 0):
         raise ParameterError(f"port_scale must be > 0 m, got {port_scale!r}")
+    if isinstance(minimax_rounds, bool) or int(minimax_rounds) != minimax_rounds or not 0 <= minimax_rounds <= 50:
+        raise ParameterError(f"minimax_rounds must be an integer in [0, 50], got {minimax_rounds!r}")
+    if minimax_rounds and compliance is None:
+        raise ParameterError("minimax_rounds > 0 needs the compliance (the rounds reweight the exact receptance error)")
+    if not (np.isfinite(slowest_rate) and 0 <= slowest_rate <= 1e4):
+        raise ParameterError(f"slowest_rate must be in [0, 1e4] rad/s, got {slowest_rate!r}")
     k = zt.shape[1]
     dsc = np.array([1.0, port_scale])[:k]                       # u_s = u * dsc (theta -> theta L)
     zs = zt / dsc[None, :, None] / dsc[None, None, :]
     s = 1j * w
     w_ref = float(np.sqrt(w.min() * w.max()))
+    nrm = np.linalg.norm(zs, axis=(1, 2))
+    f_lo, f_hi = w.min() / (2 * np.pi), w.max() / (2 * np.pi)
+    if start is None:
+        branches, port, residual_dictionary = _dictionary_start(
+            w, zs, nrm, dsc, impedance_weight, sensitivities, max_dofs, n_directions, dense_band, w_ref)
+    else:
+        branches, port = _parameters_of(start, dsc)
+        residual_dictionary = float("nan")
+    t_dict = time.perf_counter() - t0
+    objective = _Objective(w, zs, nrm, impedance_weight, sensitivities, dsc, compliance)
+    z_ref = float(np.median(nrm))
+    x0, units = _pack(branches, port, k, z_ref, w_ref)
+    lo = np.where(units == -1, -np.inf, -25.0)       # log parameters within e^+-25 of their scale
+    hi = np.where(units == -1, np.inf, 25.0)
+    lo[units == 2] = np.log(1e-6)                    # masses: not below 1e-6 z_ref / w_ref^2
+    off = np.zeros(x0.size, bool)                    # Cholesky off-diagonals are free
+    i0 = int(np.flatnonzero(units == 3)[0])
+    for blk in range(3):
+        off[i0 + blk * _n_chol(k) + k:i0 + (blk + 1) * _n_chol(k)] = True
+    lo[off], hi[off] = -np.inf, np.inf
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    nb = len(branches)
+    slow = _BranchRates(units, slowest_rate, FASTEST_RATE if slowest_rate > 0 else 0.0, w_ref)
+
+    def residual(v):
+        return np.concatenate([objective.residual(_model(v, nb, k, z_ref, w_ref, s)[0]), slow.residual(v)])
+
+    def jacobian(v):
+        return np.concatenate([objective.jacobian(*_model(v, nb, k, z_ref, w_ref, s)[::-1]), slow.jacobian(v)])
+
+    x_fit, evaluations, best = x0, 0, (np.inf, x0, 0)
+    for rnd in range(1 + minimax_rounds):
+        if rnd:
+            objective.reweight(_model(x_fit, nb, k, z_ref, w_ref, s)[0])
+        sol = so.least_squares(residual, x_fit, jac=jacobian, bounds=(lo, hi), method="trf", x_scale="jac",
+                               max_nfev=max_iterations if rnd == 0 else round_iterations)
+        x_fit, evaluations = sol.x, evaluations + int(sol.nfev)
+        largest = objective.largest_error(_model(x_fit, nb, k, z_ref, w_ref, s)[0])
+        if largest < best[0]:                         # the round with the smallest largest error
+            best = (largest, x_fit, rnd)
+    largest, x_fit, best_round = best
+    br, port = _unpack(x_fit, nb, k, z_ref, w_ref)
+    unscale = dsc[:, None] * dsc[None, :]
+    r, ka, ca, m, kg, cg = (np.array(v) for v in zip(*br))
+    net = EndNetwork(r * dsc, ka, ca, m, kg, cg, port[0] * unscale, port[1] * unscale, port[2] * unscale)
+    net.info.update(dictionary_time_s=t_dict, iterations=evaluations, relative_residual_dictionary=residual_dictionary,
+                    largest_fit_error=largest, best_round=best_round)
+    zf = net.dynamic_stiffness(w)
+    err = np.linalg.norm(zf - zt, axis=(1, 2)) / np.linalg.norm(zt, axis=(1, 2))
+    net.info.update(fit_time_s=time.perf_counter() - t0, n_internal=net.n_internal, impedance_error_max=float(err.max()),
+                    impedance_error_median=float(np.median(err)), band_hz=(float(f_lo), float(f_hi)))
+    return net
+
+
+def _dictionary_start(w, zs, nrm, dsc, impedance_weight, sensitivities, max_dofs, n_directions, dense_band, w_ref):
+    """The dictionary stage: NNLS over branch shapes, pruned to ``max_dofs``; (branches,
+    port matrices, relative residual), all in the fit's scaled dofs."""
+    import scipy.optimize as so
+
+    k = zs.shape[1]
+    s = 1j * w
     if k == 1:
         dirs = np.ones((1, 1))
     else:
@@ -285,7 +378,6 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     shapes = np.concatenate([np.ones((w.size, 1)), s[:, None] / w_ref, (s[:, None] / w_ref) ** 2,
                              _shapes(s, dic)], 1)             # (n_omega, 3 + n_dic): K0, C0, M0, branches
     # residual rows: (A x - b), A columns = shape_i * r_d r_d^T
-    nrm = np.linalg.norm(zs, axis=(1, 2))
     blocks_a = [impedance_weight * (shapes[:, :, None, None] * _sym_entries(rr)[None, None]) / nrm[:, None, None, None]]
     blocks_b = [impedance_weight * _sym_entries(zs) / nrm[:, None]]
     blocks_a[0] = blocks_a[0].reshape(w.size, -1, blocks_a[0].shape[-1]).transpose(0, 2, 1).reshape(-1, shapes.shape[1] * len(dirs))
@@ -320,7 +412,6 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     cols = np.arange(A.shape[1])
     x = solve(cols)
     used, count = n_internal(x)
-    pass  # print('unpruned', used.size, count, np.linalg.norm(A @ x - b) / np.linalg.norm(b), time.perf_counter() - t0)
     while count > max_dofs:                                      # drop the least useful branch shapes, refit
         contrib = np.array([np.linalg.norm(A[:, (3 + j) * nd:(4 + j) * nd] @ x[(3 + j) * nd:(4 + j) * nd])
                             for j in used])
@@ -329,7 +420,6 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
         keep = np.concatenate([np.arange(3 * nd)] + [np.arange((3 + j) * nd, (4 + j) * nd) for j in used])
         x = solve(keep)
         used, count = n_internal(x)
-        pass  # print('pruned', used.size, count, np.linalg.norm(A @ x - b) / np.linalg.norm(b), time.perf_counter() - t0)
     coef = x.reshape(-1, nd)
     port = [np.einsum("d,dab->ab", coef[i], rr) * sc for i, sc in enumerate((1.0, 1 / w_ref, 1 / w_ref**2))]
     branches = []
@@ -342,34 +432,7 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
                 branches.append((v, lv, 0.0, lv / om**2, beta * lv, 2 * zeta * lv / om))
     if not branches:
         raise NumericalError("end network fit found no branch (target not resonant?)")
-    t_dict = time.perf_counter() - t0
-    objective = _Objective(w, zs, nrm, impedance_weight, sensitivities, dsc, compliance)
-    z_ref = float(np.median(nrm))
-    x0, units = _pack(branches, port, k, z_ref, w_ref)
-    lo = np.where(units == -1, -np.inf, -25.0)       # log parameters within e^+-25 of their scale
-    hi = np.where(units == -1, np.inf, 25.0)
-    lo[units == 2] = np.log(1e-6)                    # masses: not below 1e-6 z_ref / w_ref^2
-    off = np.zeros(x0.size, bool)                    # Cholesky off-diagonals are free
-    i0 = int(np.flatnonzero(units == 3)[0])
-    for blk in range(3):
-        off[i0 + blk * _n_chol(k) + k:i0 + (blk + 1) * _n_chol(k)] = True
-    lo[off], hi[off] = -np.inf, np.inf
-    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-    sol = so.least_squares(lambda v: objective.residual(_model(v, len(branches), k, z_ref, w_ref, s)[0]), x0,
-                           jac=lambda v: objective.jacobian(*_model(v, len(branches), k, z_ref, w_ref, s)[::-1]),
-                           bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=max_iterations)
-    br, port = _unpack(sol.x, len(branches), k, z_ref, w_ref)
-    unscale = dsc[:, None] * dsc[None, :]
-    r, ka, ca, m, kg, cg = (np.array(v) for v in zip(*br))
-    net = EndNetwork(r * dsc, ka, ca, m, kg, cg, port[0] * unscale, port[1] * unscale, port[2] * unscale)
-    net.info.update(dictionary_time_s=t_dict, iterations=int(sol.nfev),
-                    relative_residual_dictionary=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
-                    residual_norm=float(np.linalg.norm(sol.fun)))
-    zf = net.dynamic_stiffness(w)
-    err = np.linalg.norm(zf - zt, axis=(1, 2)) / np.linalg.norm(zt, axis=(1, 2))
-    net.info.update(fit_time_s=time.perf_counter() - t0, n_internal=net.n_internal, impedance_error_max=float(err.max()),
-                    impedance_error_median=float(np.median(err)), band_hz=(float(f_lo), float(f_hi)))
-    return net
+    return branches, port, float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
 
 
 class _Objective:
@@ -378,11 +441,12 @@ class _Objective:
     through the model's compliance at its end and load dofs when given."""
 
     def __init__(self, w, zs, nrm, weight, sensitivities, dsc, compliance=None):
-        self.nrm, self.weight, self.dsc = nrm, weight, dsc
+        self.nrm, self.weight, self.dsc, self.zs = nrm, weight, dsc, zs
         self.sens = [(np.asarray(g, dtype=complex) * dsc, np.asarray(h, dtype=complex)) for g, h in sensitivities or ()]
         self.exact = None
         if compliance is not None and self.sens:
             self.exact = np.linalg.inv(np.asarray(compliance, dtype=complex))      # condensed dynamic stiffness
+        self.row_weight = np.ones(len(self.sens) * w.size) if self.exact is not None else None
         self.b = self._impedance_rows(zs[:, None])[:, 0]
         if self.exact is None:
             self.b = np.concatenate([self.b, self._first_order(zs[:, None])[:, 0]])
@@ -422,16 +486,84 @@ class _Objective:
         r = self._impedance_rows(z[:, None])[:, 0]
         if self.exact is None:
             return np.concatenate([r, self._first_order(z[:, None])[:, 0]]) - self.b
-        h, _ = self._solve(z)
-        e = np.concatenate([(h[c] - hc) / hc for c, (_, hc) in enumerate(self.sens)])
+        e = self.receptance_error(z) * np.sqrt(self.row_weight)
         return np.concatenate([r - self.b, e.real, e.imag])
+
+    def receptance_error(self, z):
+        """Relative receptance errors of the model with the network z (exact path), one per
+        (load, frequency), load-major."""
+        h, _ = self._solve(z)
+        return np.concatenate([(h[c] - hc) / hc for c, (_, hc) in enumerate(self.sens)])
+
+    def largest_error(self, z) -> float:
+        """The largest relative receptance error (exact path), or of Z when fitting Z only."""
+        if self.exact is not None:
+            return float(np.abs(self.receptance_error(z)).max())
+        return float(np.max(np.linalg.norm(z - self.zs, axis=(1, 2)) / self.nrm))
+
+    def reweight(self, z):
+        """Lawson step: multiply each receptance row's weight by its error (relative to the
+        mean), so the next least-squares run leans towards the largest errors."""
+        e = np.abs(self.receptance_error(z))
+        self.row_weight = np.clip(self.row_weight * e / e.mean(), 1e-3, 1e3)
+        self.row_weight /= self.row_weight.mean()
 
     def jacobian(self, dz, z):
         r = self._impedance_rows(dz)
         if self.exact is None:
             return np.concatenate([r, self._first_order(dz)], 0)
         _, g = self._solve(z)
-        return np.concatenate([r, -self._first_order(dz, g)], 0)
+        return np.concatenate([r, -self._first_order(dz, g) * np.tile(np.sqrt(self.row_weight), 2)[:, None]], 0)
+
+
+class _BranchRates:
+    """Penalty rows keeping each branch's relaxation rates within [``slowest``, ``fastest``]
+    [rad/s]: the slow root (k_j + g_j)/(c_j + d_j) and the fast root (c_j + d_j)/m_j of an
+    overdamped m_j s^2 + (c_j + d_j) s + k_j + g_j (a stiff pair of roots is lost to
+    round-off in the state space).  Rows PENALTY x max(0, ln(bound violation)) in the
+    fit's log parameters; ``slowest`` = 0 switches both off."""
+
+    PENALTY = 1.0
+
+    def __init__(self, units, slowest, fastest, w_ref):
+        starts = np.flatnonzero(units == 0)[::2] if slowest > 0 else np.zeros(0, int)   # log k_j per branch
+        self.idx = np.stack([starts, starts + 1, starts + 2, starts + 3, starts + 4], 1)  # k, c, m, g, d
+        self.log_slow, self.log_fast = (np.log(r / w_ref) if r > 0 else 0.0 for r in (slowest, fastest))
+        self.n_x = units.size
+
+    def _parts(self, x):
+        ka, ca, m, kg, cg = (np.exp(x[self.idx[:, i]]) for i in range(5))
+        slow = self.log_slow - np.log(ka + kg) + np.log(ca + cg)      # > 0: too slow
+        fast = np.log(ca + cg) - np.log(m) - self.log_fast            # > 0: too fast
+        return slow, fast, ka, ca, m, kg, cg
+
+    def residual(self, x):
+        slow, fast = self._parts(x)[:2]
+        return self.PENALTY * np.concatenate([np.maximum(0.0, slow), np.maximum(0.0, fast)])
+
+    def jacobian(self, x):
+        slow, fast, ka, ca, m, kg, cg = self._parts(x)
+        nb = slow.size
+        jac = np.zeros((2 * nb, self.n_x))
+        rows = np.arange(nb)
+        c_share = (ca / (ca + cg), cg / (ca + cg))
+        for col, d in zip(self.idx[:, [0, 1, 3, 4]].T, (-ka / (ka + kg), c_share[0], -kg / (ka + kg), c_share[1])):
+            jac[rows, col] = self.PENALTY * d * (slow > 0)
+        for col, d in zip(self.idx[:, [1, 4, 2]].T, (c_share[0], c_share[1], -np.ones(nb))):
+            jac[nb + rows, col] = self.PENALTY * d * (fast > 0)
+        return jac
+
+
+def _parameters_of(net: EndNetwork, dsc):
+    """(branches, port matrices) of a network in the fit's scaled dofs (u_s = u * dsc)."""
+    unscale = dsc[:, None] * dsc[None, :]
+    r = net.directions / dsc
+    r = r / np.linalg.norm(r, axis=1, keepdims=True)
+    scale = np.linalg.norm(net.directions / dsc, axis=1) ** 2          # r_j r_j^T carries |r_j|^2
+    branches = [(r[j], *(scale[j] * np.array([net.coupling_stiffness[j], net.coupling_damping[j], net.mass[j],
+                                              net.ground_stiffness[j], net.ground_damping[j]])))
+                for j in range(net.n_internal)]
+    return branches, [net.port_stiffness / unscale, net.port_damping / unscale, net.port_mass / unscale]
 
 
 def _chol(a, scale):
@@ -551,34 +683,11 @@ def _cache_directory():
     return d
 
 
-@single_blas_thread
-def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
-                          key: dict | None = None, max_dofs: int = NETWORK_DOFS) -> EndNetwork:
-    """The end network (right end; mirror theta for the left) of a model built with its
-    exact semi-infinite ends: ``system`` carries them as its one boundary term on
-    ``end_dofs`` = (w, theta of the first node, w, theta of the last) and the fit weights
-    the first-order receptance error at each of ``load_dofs`` (unit loads).
-    ``port_scale`` [m]: L_s.  Kept per ``key`` (JSON-able: what determines the fit) in
-    this process and on disk (``$TRACKCORE_CACHE`` or ~/.cache/trackcore)."""
-    if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
-        raise ParameterError("fit_model_end_network needs the system with exactly its two semi-infinite ends "
-                             "as boundary terms on end_dofs")
-    name = None
-    if key is not None:
-        text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT,
-                               iterations=FIT_ITERATIONS), sort_keys=True, default=str)
-        name = f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
-        if name in _FITTED:
-            return _FITTED[name]
-        d = _cache_directory()
-        path = os.path.join(d, name) if d else None
-        if path and os.path.isfile(path):
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files if k != "info"}
-                info = json.loads(str(z["info"]))
-            net = EndNetwork(**arrays, info=dict(info, cache="hit"))
-            _FITTED[name] = net
-            return net
+def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs):
+    """What a model's end-network fit needs, on :func:`fit_frequencies`: (omega [rad/s],
+    the right end's exact Z (n_omega, 2, 2), the sensitivities (per load: end-dof
+    responses, left mirrored, and receptance of the model with the exact ends), the
+    compliance of the model without its ends at (end dofs, load dofs))."""
     f = fit_frequencies()
     w = 2 * np.pi * f
     term = system.boundary[0]
@@ -604,19 +713,102 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     y = np.linalg.solve(cond, rhs)
     mirror = np.array([1.0, -1.0])
     sens = [(np.stack([mirror * y[:, :2, c], y[:, 2:4, c]], 1), y[:, 4 + c, c]) for c in range(n_c)]
-    net = fit_end_network(w, z_right, port_scale=port_scale, sensitivities=sens, max_dofs=max_dofs,
-                          impedance_weight=IMPEDANCE_WEIGHT, dense_band=(880.0, 1060.0), compliance=compliance,
-                          max_iterations=FIT_ITERATIONS)
-    margin = passivity_margin(net, w)
-    if margin < -1e-9:
-        raise NumericalError(f"fitted end network is not passive (margin {margin:.3g})")
-    net.info.update(passivity_margin=margin, cache="miss")
+    return w, z_right, sens, compliance
+
+
+def fit_file_name(key: dict, max_dofs: int = NETWORK_DOFS) -> str:
+    """File name of a model's fitted network (shipped or cached): a hash of ``key`` and of
+    the fit's settings."""
+    text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT,
+                           iterations=FIT_ITERATIONS, stages=FIT_STAGES, rates=(SLOWEST_RATE, FASTEST_RATE),
+                           band=(BAND_BRANCHES, BAND_BRANCH_HZ, BAND_STAGE)), sort_keys=True, default=str)
+    return f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
+
+
+def with_band_branches(net: EndNetwork, z_ww_scale: float, port_scale: float) -> EndNetwork:
+    """``net`` plus the :data:`BAND_BRANCHES` pinned-pinned branches (alternately on w and
+    on theta; springs 3e-4 x ``z_ww_scale`` [N/m]); ``port_scale`` [m]: L_s."""
+    om = 2 * np.pi * np.linspace(*BAND_BRANCH_HZ, BAND_BRANCHES)
+    ka = np.full(BAND_BRANCHES, 3e-4 * z_ww_scale)
+    m = ka / om**2
+    a = np.where(np.arange(BAND_BRANCHES) % 2, np.pi / 2, 0.0)
+    r = np.stack([np.cos(a), port_scale * np.sin(a)], 1)
+    return EndNetwork(np.vstack([net.directions, r]), np.r_[net.coupling_stiffness, ka],
+                      np.r_[net.coupling_damping, 1e-6 * ka / om], np.r_[net.mass, m],
+                      np.r_[net.ground_stiffness, 1e-3 * ka], np.r_[net.ground_damping, 0.02 * np.sqrt(m * ka)],
+                      net.port_stiffness, net.port_damping, net.port_mass, dict(net.info))
+
+
+@single_blas_thread
+def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
+                          key: dict | None = None, max_dofs: int = NETWORK_DOFS) -> EndNetwork:
+    """The end network (right end; mirror theta for the left) of a model built with its
+    exact semi-infinite ends: ``system`` carries them as its one boundary term on
+    ``end_dofs`` = (w, theta of the first node, w, theta of the last) and the fit weights
+    the first-order receptance error at each of ``load_dofs`` (unit loads).
+    ``port_scale`` [m]: L_s.  Kept per ``key`` (JSON-able: what determines the fit) in
+    this process and on disk (``$TRACKCORE_CACHE`` or ~/.cache/trackcore)."""
+    if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
+        raise ParameterError("fit_model_end_network needs the system with exactly its two semi-infinite ends "
+                             "as boundary terms on end_dofs")
+    name = None if key is None else fit_file_name(key, max_dofs)
+    if name is not None:
+        if name in _FITTED:
+            return _FITTED[name]
+        for folder, origin in ((SHIPPED_FITS, "shipped"), (_cache_directory(), "hit")):
+            path = os.path.join(folder, name) if folder else None
+            if path and os.path.isfile(path):
+                net = _checked(load_network(path), f"the end network in {path}")
+                net.info["cache"] = origin
+                _FITTED[name] = net
+                return net
+    w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs)
+    common = dict(port_scale=port_scale, sensitivities=sens, impedance_weight=IMPEDANCE_WEIGHT,
+                  compliance=compliance, slowest_rate=SLOWEST_RATE)
+    t0 = time.perf_counter()
+    net = fit_end_network(w, z_right, max_dofs=max_dofs, dense_band=(880.0, 1060.0),
+                          max_iterations=FIT_ITERATIONS, **common)
+    evaluations = net.info["iterations"]
+    for rounds, iterations in FIT_STAGES:
+        net = fit_end_network(w, z_right, start=net, max_iterations=iterations, minimax_rounds=rounds,
+                              round_iterations=iterations, **common)
+        evaluations += net.info["iterations"]
+    net = fit_end_network(w, z_right, start=with_band_branches(net, np.median(np.abs(z_right[:, 0, 0])), port_scale),
+                          max_iterations=BAND_STAGE[1], minimax_rounds=BAND_STAGE[0],
+                          round_iterations=BAND_STAGE[1], **common)
+    evaluations += net.info["iterations"]
+    net.info.update(fit_time_s=time.perf_counter() - t0, iterations=evaluations)
+    net = _checked(net, "the fitted end network")
+    net.info.update(cache="miss", file_name=name)
     if name is not None:
         _FITTED[name] = net
         d = _cache_directory()
         if d:
-            tmp = os.path.join(d, name + ".tmp.npz")
-            info = {k: v for k, v in net.info.items() if isinstance(v, (int, float, str, tuple, list))}
-            np.savez(tmp, info=json.dumps(info), **net.to_arrays())
-            os.replace(tmp, os.path.join(d, name))
+            save_network(net, os.path.join(d, name))
     return net
+
+
+def _checked(net: EndNetwork, what: str) -> EndNetwork:
+    """``net`` with its passivity margin on the fit grid in ``info``; NumericalError if
+    it is not passive (below -1e-9)."""
+    margin = passivity_margin(net, 2 * np.pi * fit_frequencies())
+    if not margin >= -1e-9:
+        raise NumericalError(f"{what} is not passive (margin {margin:.3g})")
+    net.info["passivity_margin"] = margin
+    return net
+
+
+def save_network(net: EndNetwork, path) -> None:
+    """Write ``net`` (arrays SI, its fit facts) to ``path`` (.npz), atomically."""
+    tmp = str(path) + ".tmp.npz"
+    info = {k: v for k, v in net.info.items() if isinstance(v, (int, float, str, tuple, list)) and k != "cache"}
+    np.savez(tmp, info=json.dumps(info), **net.to_arrays())
+    os.replace(tmp, path)
+
+
+def load_network(path) -> EndNetwork:
+    """The network :func:`save_network` wrote to ``path``."""
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files if k != "info"}
+        info = json.loads(str(z["info"]))
+    return EndNetwork(**arrays, info=info)
