@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import tempfile
 import time
 
@@ -64,9 +63,11 @@ def main(argv=None):
           f"{system.info['n_network_dofs']} network dofs ({net['n_internal']} per end); build {t_build:.1f} s "
           f"(fit {net.get('fit_time_s', float('nan')):.1f} s, cache {net.get('cache')}); passivity margin "
           f"{net['passivity_margin']:.2g}")
-    if args.ship:
-        name = net["file_name"]
-        shutil.copyfile(os.path.join(end_networks._cache_directory(), name), os.path.join(end_networks.SHIPPED_FITS, name))
+    if args.ship:                                 # the network as fitted by this build, for this model's key
+        fitted = end_networks.load_network(os.path.join(end_networks._cache_directory(), net["file_name"]))
+        fitted.info["provenance"] = f"fit_model_end_network (FIT_VERSION {end_networks.FIT_VERSION})"
+        name = end_networks.fit_file_name(system.info["end_network_key"], shipped=True)
+        end_networks.save_network(fitted, os.path.join(end_networks.SHIPPED_FITS, name))
         print(f"shipped {name}")
     for position in ("sleeper", "midspan"):
         ref = analytical.discrete_receptance(p, f, position)

@@ -183,13 +183,21 @@ def short_model():
     return registry.build_system("fe2d", TrackParameters(), **SHORT)
 
 
+def test_short_model_uses_the_shipped_network(short_model):
+    """The short model's networks come with the package (no fit at build time) and pass
+    the passivity check on loading."""
+    info = short_model.info["end_network"]
+    assert info["cache"] == "shipped"
+    assert info["passivity_margin"] > -1e-9
+    assert short_model.info["n_network_dofs"] <= 2 * (en.NETWORK_DOFS + en.BAND_BRANCHES)
+
+
 @pytest.mark.slow
 def test_short_model_matches_the_infinite_track(short_model, paper_grid):
-    """9 sleepers, 32 elements per span, fitted passive ends: |H| against the exact
-    discrete analytical receptance (analytical.discrete_receptance) on the paper's grid
-    10 Hz - 2 kHz, load above a sleeper and at mid-span: within the 3 % goal outside
-    890-1030 Hz; inside it the goal is missed (3.16 % at 963 Hz measured,
-    docs/end_networks.md), so 3.5 % guards the measured accuracy there.  Passive."""
+    """9 sleepers, the default mesh, fitted passive ends: |H| against the exact discrete
+    analytical receptance (analytical.discrete_receptance) on the paper's grid 10 Hz -
+    2 kHz, load above a sleeper and at mid-span: within the 3 % goal everywhere, the
+    890-1030 Hz pinned-pinned band included."""
     p = TrackParameters()
     for position in ("sleeper", "midspan"):
         sys_ = short_model if position == "sleeper" else registry.build_system(
@@ -197,22 +205,21 @@ def test_short_model_matches_the_infinite_track(short_model, paper_grid):
         h = sys_.receptance(paper_grid)[:, 0, 0]
         ref = analytical.discrete_receptance(p, paper_grid, position)
         err = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
-        inside = (paper_grid >= 890) & (paper_grid <= 1030)
-        assert err[~inside].max() < 0.03, (position, paper_grid[~inside][err[~inside].argmax()], err[~inside].max())
-        assert err[inside].max() < 0.035, (position, paper_grid[inside][err[inside].argmax()], err[inside].max())
-    info = short_model.info["end_network"]
-    assert info["passivity_margin"] > -1e-9
-    assert short_model.info["n_network_dofs"] <= 2 * (en.NETWORK_DOFS + en.BAND_BRANCHES)
+        assert err.max() < 0.03, (position, paper_grid[err.argmax()], err.max())
 
 
 @pytest.mark.slow
 def test_short_model_state_space_is_stable_and_finite(short_model):
-    """registry.state_space of the short model with fitted ends: poles in the left half
+    """registry.state_space of the short model with fitted ends: within the reduction's
+    1 % of the full model's frequency response (direct solves), poles in the left half
     plane, a 0.2 s response to a 10 kN step finite and settling to the static deflection
     of the model's own K (a static solve, independent of the stepper)."""
     p = TrackParameters()
     ss = registry.state_space("fe2d", p, **SHORT)
     assert ss.poles().real.max() < 0
+    f = np.geomspace(10.0, 2000.0, 200)              # the reduction's 1 % against the full model's solve
+    h_full = short_model.receptance(f)[:, 0, 0]
+    assert np.max(np.abs(ss.frequency_response(f)[:, 0, 0] - h_full) / np.abs(h_full)) < 0.01
     stepper = ZohStepper(ss)
     h = 5e-5
     y = [stepper.step([1e4], h)[0] for _ in range(4000)]

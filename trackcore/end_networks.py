@@ -716,12 +716,14 @@ def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs):
     return w, z_right, sens, compliance
 
 
-def fit_file_name(key: dict, max_dofs: int = NETWORK_DOFS) -> str:
-    """File name of a model's fitted network (shipped or cached): a hash of ``key`` and of
-    the fit's settings."""
-    text = json.dumps(dict(version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT,
-                           iterations=FIT_ITERATIONS, stages=FIT_STAGES, rates=(SLOWEST_RATE, FASTEST_RATE),
-                           band=(BAND_BRANCHES, BAND_BRANCH_HZ, BAND_STAGE)), sort_keys=True, default=str)
+def fit_file_name(key: dict, max_dofs: int = NETWORK_DOFS, *, shipped: bool = False) -> str:
+    """File name of a model's network: in the user cache a hash of ``key`` and of the
+    fit's settings; ``shipped``: of ``key`` alone (a shipped network is the one for that
+    model, however it was fitted: its ``info["provenance"]`` says how)."""
+    what = dict(key=key) if shipped else dict(
+        version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT, iterations=FIT_ITERATIONS,
+        stages=FIT_STAGES, rates=(SLOWEST_RATE, FASTEST_RATE), band=(BAND_BRANCHES, BAND_BRANCH_HZ, BAND_STAGE))
+    text = json.dumps(what, sort_keys=True, default=str)
     return f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
 
 
@@ -755,8 +757,9 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     if name is not None:
         if name in _FITTED:
             return _FITTED[name]
-        for folder, origin in ((SHIPPED_FITS, "shipped"), (_cache_directory(), "hit")):
-            path = os.path.join(folder, name) if folder else None
+        shipped = fit_file_name(key, max_dofs, shipped=True)
+        for folder, file, origin in ((SHIPPED_FITS, shipped, "shipped"), (_cache_directory(), name, "hit")):
+            path = os.path.join(folder, file) if folder else None
             if path and os.path.isfile(path):
                 net = _checked(load_network(path), f"the end network in {path}")
                 net.info["cache"] = origin

@@ -15,17 +15,14 @@ from trackcore.parameters import TrackParameters
 
 pytestmark = pytest.mark.slow
 
-SHORT = dict(n_sleepers=9, elements_per_span=32, ends="semi_infinite_network")
-PP_BAND = (890.0, 1030.0)
+SHORT = dict(n_sleepers=9, elements_per_span=8, ends="semi_infinite_network")
 
 
 def test_native_fmu_of_the_short_model_with_network_ends(tmp_path):
     """Identified H of the exported FMU: within 2 % (complex) of the model's own full
     frequency response (reduction + identification error, the FMUs' criterion) and, by
-    magnitude, within the 3 % goal of the analytical receptance outside 890-1030 Hz;
-    inside, 3.5 % (measured 3.33 % at 960 Hz: the goal is missed there,
-    docs/end_networks.md).  The fit (minutes) is reused from this process or the disk
-    cache ($TRACKCORE_CACHE)."""
+    magnitude, within the 3 % goal of the analytical receptance from 20 Hz to 2 kHz, the
+    890-1030 Hz band included.  The networks are shipped with the package."""
     pytest.importorskip("fmpy")
     from trackcore.export import export_model
     from trackcore.fmu_validation import identify
@@ -41,6 +38,4 @@ def test_native_fmu_of_the_short_model_with_network_ends(tmp_path):
     assert e_own.max() < 0.02, (f[e_own.argmax()], e_own.max())
     ref = analytical.discrete_receptance(p, f)
     err = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
-    inside = (f >= PP_BAND[0]) & (f <= PP_BAND[1])
-    assert err[~inside].max() < 0.03, f[~inside][err[~inside].argmax()]
-    assert err[inside].max() < 0.035, f[inside][err[inside].argmax()]
+    assert err.max() < 0.03, (f[err.argmax()], err.max())

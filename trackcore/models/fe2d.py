@@ -102,7 +102,7 @@ def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) 
     mass, damping, stiffness, extra = append_networks(
         exact.mass, exact.damping, exact.stiffness, [(net.mirrored((1.0, -1.0)), (l0, l1)), (net, (r0, r1))])
     b = np.vstack([exact.input_matrix, np.zeros((extra, 1))])
-    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra,
+    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, end_network_key=key,
                 end_network={k: v for k, v in net.info.items() if isinstance(v, (int, float, str))})
     return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
                              hysteretic_stiffness=None if exact.hysteretic_stiffness is None else
