@@ -22,7 +22,10 @@ zone; their design and measured performance are in ``docs/absorbing_ends.md``.
 Non-reflecting ends (``ends="semi_infinite"`` or ``"semi_infinite_analytical"``) attach
 the dynamic stiffness of the semi-infinite periodic track beyond each end sleeper
 (:mod:`trackcore.track_ends`, ``docs/track_ends.md``): the model is then the infinite
-track in the frequency domain, and frequency-domain only.
+track in the frequency domain, and frequency-domain only.  Fitted ends
+(``ends="semi_infinite_network"``, Model 2) attach a passive mass-spring-dashpot network
+fitted to that end stiffness (:mod:`trackcore.end_networks`): extra dofs, so they work in
+the time domain too.
 """
 from __future__ import annotations
 
@@ -41,7 +44,7 @@ __all__ = ["RailMesh", "RAIL_OPTIONS", "END_DASHPOT_FACTORS", "ABSORBING_LENGTH"
            "DEFAULT_RAIL_ELEMENT", "interior_dofs_per_element"]
 
 #: The values of the ``ends`` option.
-END_OPTIONS = ("free", "absorbing", "semi_infinite", "semi_infinite_analytical")
+END_OPTIONS = ("free", "absorbing", "semi_infinite", "semi_infinite_analytical", "semi_infinite_network")
 #: ``ends`` values that attach the semi-infinite track (frequency domain only) -> the kind
 #: of :class:`trackcore.track_ends.TrackEnds`: the model's own FE track, or the exact rail.
 SEMI_INFINITE_ENDS = {"semi_infinite": "fe", "semi_infinite_analytical": "analytical"}
@@ -91,7 +94,9 @@ RAIL_OPTIONS = {
         "free", "'free' rail ends, 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone), "
         "'semi_infinite' (the semi-infinite FE track of the same mesh attached at both end sleepers: the "
         "infinite FE track; frequency domain only) or 'semi_infinite_analytical' (the same with the exact "
-        "Timoshenko rail beyond the ends; frequency domain only)"),
+        "Timoshenko rail beyond the ends; frequency domain only) or 'semi_infinite_network' (Model 2: a passive "
+        "mass-spring-dashpot network fitted to the semi-infinite FE track's end stiffness at each end; extra "
+        "dofs, time domain too)"),
     "absorbing_length": ModelOption(
         ABSORBING_LENGTH, "length of each graded dashpot zone [m] (ends='absorbing')", "m", 0.01, 1000.0,
         "a zone of 2-4 m absorbs; it must also leave undamped track in the model (checked)"),
@@ -238,8 +243,8 @@ class RailMesh:
             raise ParameterError(
                 f"elements_per_span must be even for a mid-span load (a node at mid-span), got {elements_per_span!r}")
         if ends not in END_OPTIONS:
-            raise ParameterError(f"ends must be 'free' or 'absorbing' (time domain too), or 'semi_infinite' or "
-                                 f"'semi_infinite_analytical' (frequency domain only), got {ends!r}")
+            raise ParameterError(f"ends must be 'free' or 'absorbing' or 'semi_infinite_network' (time domain too), or "
+                                 f"'semi_infinite' or 'semi_infinite_analytical' (frequency domain only), got {ends!r}")
         interior_dofs_per_element(rail_element)               # ParameterError for an unknown element
         mesh = cls(sleeper_spacing=params.sleeper_spacing, n_sleepers=int(n_sleepers),
                    elements_per_span=int(elements_per_span), load_position=load_position, ends=ends,
