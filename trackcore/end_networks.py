@@ -18,8 +18,10 @@ model's M, C, K it gives a second-order system like any other (reduction, steppe
 :func:`fit_end_network` fits one to a sampled Z: non-negative least squares over a
 dictionary of branches (resonances on a log grid and a dense pinned-pinned grid, several
 damping ratios and lever directions), weighted by the first-order error of the model's
-driving-point receptance it causes, then pruned to ``max_dofs`` internal dofs.
-Derivation, choices and measurements: ``docs/track_ends.md``.
+driving-point receptance it causes, pruned to ``max_dofs`` internal dofs, then least
+squares on the exact receptance error with minimax (Lawson) rounds and bounded branch
+relaxation rates.  The networks of the Table 1 parameters are shipped in
+``end_network_fits/``.  Derivation, choices and measurements: ``docs/end_networks.md``.
 """
 from __future__ import annotations
 
