@@ -749,9 +749,10 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     """The end network (right end; mirror theta for the left) of a model built with its
     exact semi-infinite ends: ``system`` carries them as its one boundary term on
     ``end_dofs`` = (w, theta of the first node, w, theta of the last) and the fit weights
-    the first-order receptance error at each of ``load_dofs`` (unit loads).
-    ``port_scale`` [m]: L_s.  Kept per ``key`` (JSON-able: what determines the fit) in
-    this process and on disk (``$TRACKCORE_CACHE`` or ~/.cache/trackcore)."""
+    the receptance error at each of ``load_dofs`` (unit loads).  ``port_scale`` [m]: L_s.
+    Per ``key`` (JSON-able: what determines the fit) taken from this process, the shipped
+    networks (:data:`SHIPPED_FITS`) or the disk cache (``$TRACKCORE_CACHE`` or
+    ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached."""
     if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
         raise ParameterError("fit_model_end_network needs the system with exactly its two semi-infinite ends "
                              "as boundary terms on end_dofs")
