@@ -28,7 +28,7 @@ from threadpoolctl import ThreadpoolController
 
 from .parameters import NumericalError, ResourceError
 
-__all__ = ["sparse_lu", "ORDERINGS", "single_blas_thread", "BLAS_THREADS", "BandSolver"]
+__all__ = ["sparse_lu", "ORDERINGS", "single_blas_thread", "BLAS_THREADS", "BandSolver", "small_pages"]
 
 #: BLAS threads trackcore's factorisations and dense eigen-solves run with.  One: the
 #: matrices are banded or small, so a second thread gains little on an idle machine, and
@@ -65,6 +65,44 @@ def single_blas_thread(func):
 
 
 _DEPTH = [0]
+
+
+def _madvise_switch():
+    """numpy's switch of its huge-page advice for big arrays (Linux), or None."""
+    try:
+        from numpy._core import multiarray
+    except ImportError:                                  # pragma: no cover - older numpy
+        from numpy.core import multiarray
+    get = getattr(multiarray, "_get_madvise_hugepage", None)
+    put = getattr(multiarray, "_set_madvise_hugepage", None)
+    return (get, put) if get is not None and put is not None else None
+
+
+def small_pages(func):
+    """Decorator: run ``func`` with numpy's huge-page advice for big arrays off (what
+    ``NUMPY_MADVISE_HUGEPAGE=0`` does at start-up), restored afterwards.  For the big
+    reductions, whose n x k work arrays are first touched once each: where transparent
+    huge pages are given on advice with synchronous compaction (Linux 'madvise'), a
+    first touch could take ~10 x as long as with small pages (``docs/table5.md``)."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        switch = _madvise_switch()
+        if switch is None or _PAGES_DEPTH[0]:
+            return func(*args, **kwargs)
+        _PAGES_DEPTH[0] += 1
+        before = bool(switch[0]())
+        switch[1](False)
+        try:
+            return func(*args, **kwargs)
+        finally:
+            switch[1](before)
+            _PAGES_DEPTH[0] -= 1
+
+    return wrapper
+
+
+_PAGES_DEPTH = [0]
 
 #: Orderings accepted by :func:`sparse_lu`: SuperLU's minimum degree or natural column
 #: order, or "RCM": the reverse Cuthill-McKee band order of the matrix, then natural order

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import brick
+from ..linalg import small_pages
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from . import fe3d
@@ -193,6 +194,7 @@ def _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n):
     return k, m
 
 
+@small_pages
 def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING_LENGTH,
           absorbing_damping: float = MODEL5_ABSORBING_DAMPING, absorbing_exponent: float = MODEL5_ABSORBING_EXPONENT,
           sleeper_element_length: float = 0.1, footprint_elements: int = 2, gap_elements: int = 4,

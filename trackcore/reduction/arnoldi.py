@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..linalg import small_pages
 from ..parameters import ParameterError
 from ..system import SecondOrderSystem, log_frequencies
 from .basis import (Basis, ReducedSystem, check_band, check_frequencies, check_integers, dynamic_stiffness, factorizer,
@@ -142,6 +143,7 @@ def default_workers() -> int:
     return value
 
 
+@small_pages
 def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: float = 2000.0,
                    tolerance: float = 1e-3, steps: int = 46, static_steps: int | None = None,
                    initial_frequencies=None, shifts_per_round: int = 2,

@@ -174,15 +174,23 @@ class Basis:
         return X[:, ok] / nrm0[ok]
 
     def _append(self, N, MN) -> int:
-        """Append M-orthonormal columns N (M N = MN given) with their products and
-        projected rows/columns; return how many."""
+        """Append M-orthonormal columns N (M N = MN given; either may be the basis' own
+        next columns) with their products and projected rows/columns; return how many."""
         r, k = self.r, N.shape[1]
         self._grow(r + k)
-        self.V[:, r:r + k] = N
+        if not np.shares_memory(N, self.V):
+            self.V[:, r:r + k] = N
+        nc = None
         for name, op in self.ops.items():
-            PN = MN if name == "M" else np.asarray(op @ N)
-            self.PV[name][:, r:r + k] = PN
-            col = self.V[:, :r + k].T @ PN                     # (r + k, k)
+            dest = self.PV[name][:, r:r + k]
+            if name == "M":
+                if not np.shares_memory(MN, dest):
+                    dest[...] = MN
+            else:
+                if nc is None:                                 # sparse products by rows
+                    nc = np.ascontiguousarray(self.V[:, r:r + k])
+                dest[...] = op @ nc
+            col = self.V[:, :r + k].T @ dest                   # (r + k, k)
             self.red[name][:r + k, r:r + k] = col
             self.red[name][r:r + k, :r + k] = col.T
         self.r = r + k
@@ -193,33 +201,58 @@ class Basis:
         Gram-Schmidt against the basis, twice, then orthonormalisation of the block
         through the eigenvectors of its M-Gram matrix (directions with relative
         eigenvalue <= drop_tolerance dropped), twice; return how many were appended.
-        M X is formed once and carried through the combinations (M V is kept)."""
+        M X is formed once and carried through the combinations (M V is kept).  The
+        block is worked on in place in the basis' free columns (big models: no fresh
+        n x k temporaries, whose first touch costs more than the arithmetic)."""
         X = np.array(vectors, dtype=float).reshape(self.n, -1)
         MX = np.asarray(self.ops["M"] @ X)
         nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, MX), 0.0))
         ok = np.isfinite(nrm0) & (nrm0 > 0)
         if not ok.all():
             X, MX = X[:, ok], MX[:, ok]
-        X /= nrm0[ok]                                          # in place: big temporaries are costly
-        MX /= nrm0[ok]
-        r = self.r
+        r, k = self.r, X.shape[1]
+        if not k:
+            return 0
+        self._grow(r + k)
+        x, mx = self.V[:, r:r + k], self.PV["M"][:, r:r + k]      # the block, in place
+        np.divide(X, nrm0[ok], out=x)
+        np.divide(MX, nrm0[ok], out=mx)
+        del X, MX
         V, MV = self.V[:, :r], self.PV["M"][:, :r]
+        work = None
         for _ in range(2):
             if r:
-                c = MV.T @ X
-                X -= V @ c
-                MX -= MV @ c
-            lam, q = np.linalg.eigh(0.5 * (X.T @ MX + MX.T @ X))
+                c = MV.T @ x
+                _subtract_product(x, V, c)
+                _subtract_product(mx, MV, c)
+            g = x.T @ mx
+            lam, q = np.linalg.eigh(0.5 * (g + g.T))
             keep = lam > drop_tolerance * max(1.0, lam.max()) if lam.size else lam > 0
-            T = q[:, keep] / np.sqrt(lam[keep])
-            X, MX = X @ T, MX @ T
-        if not X.shape[1]:
+            t = q[:, keep] / np.sqrt(lam[keep])
+            if work is None:
+                work = np.empty((self.n, k), order=self.order)
+            kk = t.shape[1]
+            for a in (x, mx):
+                np.matmul(a, t, out=work[:, :kk])
+                a[:, :kk] = work[:, :kk]
+            k = kk
+            x, mx = x[:, :k], mx[:, :k]
+        del work
+        if not k:
             return 0
-        return self._append(X, MX)
+        return self._append(x, mx)
 
     def reduced(self, name):
         a = self.red[name][:self.r, :self.r]
         return 0.5 * (a + a.T)
+
+
+def _subtract_product(x, a, c):
+    """x -= a @ c in place (BLAS gemm into x when x is a Fortran-ordered real block)."""
+    if x.flags.f_contiguous and x.dtype == a.dtype == c.dtype == np.float64:
+        sla.blas.dgemm(-1.0, a, c, beta=1.0, c=x, overwrite_c=True)
+    else:
+        x -= a @ c
 
 
 def dynamic_stiffness(ops, omega):
