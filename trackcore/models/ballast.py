@@ -174,20 +174,34 @@ def _check_interface(interface):
 
 def _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n):
     """Ballast stiffness and mass T^T K_e T, T^T M_e T summed over the hexahedra
-    (sparse CSR, n x n).  The elements are translates of one cell, so the element
-    matrices are those of the cell repeated; fixed dofs (coefficient 0) go to a dummy
+    (sparse CSR, n x n).  The elements are translates of one cell (cell c's nodes are
+    the first cell's shifted by c x its nodes), so the first cell is assembled once and
+    its entries are repeated for every cell; fixed dofs (coefficient 0) go to a dummy
     index n that is cut off; K and M share one index sort as the real and imaginary
     parts of one complex matrix."""
     ce = mesh.cell_elements
     n_el = mesh.elements.shape[0]
-    dm = brick.hexahedron_dof_map(mesh.elements)
-    cf = coef[dm]                                   # (n_el, 24)
-    tg = np.where(cf != 0, target[dm], n).astype(np.int32)
-    cell = np.arange(n_el) % ce
-    data = (ke_cell + 1j * me_cell)[cell] * (cf[:, :, None] * cf[:, None, :])
-    rows = np.broadcast_to(tg[:, :, None], data.shape).ravel()
-    cols = np.broadcast_to(tg[:, None, :], data.shape).ravel()
-    a = sp.coo_matrix((data.ravel(), (rows, cols)), shape=(n + 1, n + 1)).tocsr()[:n, :n]
+    n_cells = n_el // ce
+    first = mesh.elements[:ce]
+    shift = 3 * int(mesh.elements[ce, 0] - mesh.elements[0, 0]) if n_cells > 1 else 0
+    if n_cells * ce != n_el or not np.array_equal(mesh.elements.reshape(n_cells, ce, 8),
+                                                  first[None] + (shift // 3) * np.arange(n_cells)[:, None, None]):
+        raise ValueError("the ballast mesh is not a chain of translated cells")
+    dm = brick.hexahedron_dof_map(first)                          # (ce, 24) dofs of the first cell
+    dofs, local = np.unique(dm, return_inverse=True)
+    local = local.reshape(dm.shape)
+    rows = np.broadcast_to(local[:, :, None], (ce, 24, 24)).ravel()
+    cols = np.broadcast_to(local[:, None, :], (ce, 24, 24)).ravel()
+    cell = sp.coo_matrix(((ke_cell + 1j * me_cell).ravel(), (rows, cols)), shape=(dofs.size, dofs.size)).tocsr()
+    cell.sum_duplicates()
+    cell = cell.tocoo()
+    full_r = dofs[cell.row][None, :] + shift * np.arange(n_cells)[:, None]   # (n_cells, nnz of a cell)
+    full_c = dofs[cell.col][None, :] + shift * np.arange(n_cells)[:, None]
+    cf_r, cf_c = coef[full_r], coef[full_c]
+    data = cell.data[None, :] * (cf_r * cf_c)
+    tr = np.where(cf_r != 0, target[full_r], n).astype(np.int32)
+    tc = np.where(cf_c != 0, target[full_c], n).astype(np.int32)
+    a = sp.coo_matrix((data.ravel(), (tr.ravel(), tc.ravel())), shape=(n + 1, n + 1)).tocsr()[:n, :n]
     a.sum_duplicates()
     k = sp.csr_matrix((a.data.real.copy(), a.indices, a.indptr), shape=(n, n))
     m = sp.csr_matrix((a.data.imag.copy(), a.indices, a.indptr), shape=(n, n))
@@ -277,15 +291,28 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
     coef[free_dofs] = 1.0
     n = off_b + free_dofs.size
 
-    # ---------------------------------------------------------------- ballast matrices (T^T K T)
+    # ---------------------------------------------------------------- band order along x
+    n_b = free_dofs.size
+    x_dof = np.concatenate([rail.dof_x, np.repeat(p.sleeper_spacing * np.arange(n_sleepers), nl),
+                            x_nodes[free_dofs // 3]])
+    category = np.concatenate([np.zeros(n_rail), np.ones(n_sleeper_dofs), np.full(n_b, 2.0)])
+    order = np.lexsort((np.arange(n), category, np.round(x_dof, 9)))
+    inv = np.empty(n, dtype=np.int64)
+    inv[order] = np.arange(n)
+
+    def perm(a):
+        return a.tocsr()[order][:, order].tocsr()
+
+    # ---------------------------------------------------------------- ballast matrices (T^T K T), in band order
     cell_el = mesh.elements[:mesh.cell_elements]
     xyz = mesh.nodes[cell_el]                       # one cell; the others are translates
     ke_cell = brick.hexahedron_stiffness(xyz, e_b, p.ballast_poisson_ratio)
     me_cell = brick.hexahedron_mass(xyz, p.ballast_density)
     n_el = mesh.elements.shape[0]
-    k_bal, m_bal = _assemble_ballast(mesh, target, coef, ke_cell, me_cell, n)
+    k_bal, m_bal = _assemble_ballast(mesh, np.where(coef != 0, inv[np.maximum(target, 0)], -1), coef,
+                                     ke_cell, me_cell, n)
 
-    # ---------------------------------------------------------------- track part
+    # ---------------------------------------------------------------- track part (permuted to band order)
     eye = sp.identity(n_sleepers, format="csr")
     pad_r = np.arange(n_sleepers)
     seat_dofs = off_s + pad_r * nl + w_local[seat_node]
@@ -295,42 +322,31 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
                       shape=(n_sleepers, n)).tocsr()
     pad = (g.T @ g).tocsr()
     kp, cp, ep = t.railpad
-    n_b = free_dofs.size
 
     def track(rail, sleeper_local):
         return sp.block_diag([rail, sp.kron(eye, sp.csr_matrix(sleeper_local)),
                               sp.csr_matrix((n_b, n_b))], format="csr")
 
     zero_local = np.zeros((nl, nl))
-    stiffness = track(k_rail, k_beam) + kp * pad + k_bal
-    mass = track(m_rail, m_beam) + m_bal
-    damping = cp * pad + beta * k_bal
-    hysteretic = track(kh_rail, zero_local) + (kp * ep) * pad + eta_b * k_bal
+    stiffness = perm(track(k_rail, k_beam) + kp * pad) + k_bal
+    mass = perm(track(m_rail, m_beam)) + m_bal
+    damping = perm(cp * pad) + beta * k_bal
+    hysteretic = perm(track(kh_rail, zero_local) + (kp * ep) * pad) + eta_b * k_bal
     c_rail = rail.end_damping(p)
     if c_rail is not None:
-        damping = damping + sp.diags(np.concatenate([c_rail, np.zeros(n - n_rail)]))
+        damping = damping + sp.diags(np.concatenate([c_rail, np.zeros(n - n_rail)])[order])
 
     load_node = rail.load_node
     b = np.zeros(n)
     b[2 * load_node] = 1.0
-
-    # ---------------------------------------------------------------- band order along x
-    x_dof = np.concatenate([rail.dof_x, np.repeat(p.sleeper_spacing * np.arange(n_sleepers), nl),
-                            x_nodes[free_dofs // 3]])
-    category = np.concatenate([np.zeros(n_rail), np.ones(n_sleeper_dofs), np.full(n_b, 2.0)])
-    order = np.lexsort((np.arange(n), category, np.round(x_dof, 9)))
-    inv = np.empty(n, dtype=np.int64)
-    inv[order] = np.arange(n)
-
-    def perm(a):
-        return a[order][:, order].tocsr()
 
     kind = np.concatenate([np.zeros(n_rail, dtype=np.int8), np.ones(n_sleeper_dofs, dtype=np.int8),
                            np.full(n_b, 2, dtype=np.int8)])[order]
     info = dict(model="fe3d_ballast", **rail.info(), symmetric_half_model=True,
                 interface=interface, ballast_youngs_modulus=e_b, ballast_damping_coefficient=beta,
                 ballast_loss_factor=eta_b, ballast_mesh_shape=mesh.shape, ballast_elements=n_el,
-                ballast_mass=float(brick.hexahedron_volume(mesh.nodes[mesh.elements]).sum() * p.ballast_density),
+                ballast_mass=float(brick.hexahedron_volume(xyz).sum() * (n_el // mesh.cell_elements)
+                                   * p.ballast_density),                 # translated cells
                 footprint_elements=int(footprint_elements), gap_elements=int(gap_elements),
                 ballast_layers=int(ballast_layers), sleeper_node_y=y_s, sleeper_dofs_each=nl,
                 sleeper_dof_names=tuple(local_names), seat_node=seat_node, n_rail_dofs=n_rail,
@@ -338,7 +354,7 @@ def build(params: TrackParameters, *, absorbing_length: float = MODEL5_ABSORBING
                 load_dof=int(inv[2 * load_node]), sleeper_beam=beam_info,
                 bay_cuts=p.sleeper_spacing * (np.arange(n_sleepers - 1) + 0.5))   # mid-gap planes [m]
     return SecondOrderSystem(
-        mass=perm(mass), damping=perm(damping.tocsr()), stiffness=perm(stiffness),
-        hysteretic_stiffness=perm(hysteretic.tocsr()), input_matrix=b[order][:, None],
+        mass=mass.tocsr(), damping=damping.tocsr(), stiffness=stiffness.tocsr(),
+        hysteretic_stiffness=hysteretic.tocsr(), input_matrix=b[order][:, None],
         output_matrix=b[order][None, :], input_names=("wheel_force",), output_names=("rail_displacement",),
         info=info, banded=True, element_interior=None if rail.interior_dofs is None else inv[rail.interior_dofs])

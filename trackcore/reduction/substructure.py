@@ -205,7 +205,7 @@ class BaySolver:
         b = rng.standard_normal(self.st.n)
         x = self(b)
         r = z @ x - b
-        scale = abs(z).max() * np.abs(x).max() + np.abs(b).max()
+        scale = np.abs(z.data).max(initial=0.0) * np.abs(x).max() + np.abs(b).max()
         err = np.abs(r).max() / scale
         if not np.isfinite(err) or err > BACKWARD_ERROR_LIMIT:
             raise NumericalError(f"substructured factorisation: backward error {err:.2g} of the check solve "
