@@ -35,12 +35,15 @@ _ARNOLDI_JOB: dict = {}
 
 
 def _real_times(a, v):
-    """Real sparse matrix times a real or complex vector, without the complex copy of
-    ``a`` that scipy makes for a complex operand."""
+    """Real sparse matrix times a real or complex vector (or block of vectors), without
+    the complex copy of ``a`` that scipy makes for a complex operand."""
     if not np.iscomplexobj(v):
         return a @ v
-    out = a @ np.column_stack([v.real, v.imag])
-    return out[:, 0] + 1j * out[:, 1]
+    if v.ndim == 1:
+        out = a @ np.column_stack([v.real, v.imag])
+        return out[:, 0] + 1j * out[:, 1]
+    out = a @ np.hstack([v.real, v.imag])
+    return out[:, :v.shape[1]] + 1j * out[:, v.shape[1]:]
 
 
 def _arnoldi_at(omega: float) -> dict:
@@ -192,7 +195,7 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     ops = system_operators(system)
     steps, static_steps = int(steps), int(static_steps)
     gamma = 2 * np.pi * f_max
-    basis = Basis(n, ops, capacity=2 * steps * B.shape[1] * 4, order="F")
+    basis = Basis(n, ops, capacity=2 * steps * B.shape[1] * 4, order="F", keep=("M",))
     w_grid = 2 * np.pi * log_frequencies(f_min, f_max, int(grid_points))
     res_idx = np.unique(np.round(np.linspace(0, w_grid.size - 1, int(residual_points))).astype(int))
     scale = 1.0 / np.sqrt(ops["K"].diagonal())
@@ -275,10 +278,11 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
             wr = w_grid[res_idx]
             xx = xr[res_idx].transpose(1, 0, 2).reshape(r, -1)           # (r, nw * m)
             wrep = np.repeat(wr, B.shape[1])
-            zvx = basis.PV["K"][:, :r] @ xx - wrep**2 * (basis.PV["M"][:, :r] @ xx) \
-                + 1j * wrep * (basis.PV["C"][:, :r] @ xx)
+            vx = basis.V[:, :r] @ xx                                      # (n, nw * m)
+            zvx = _real_times(ops["K"], vx) - wrep**2 * (basis.PV["M"][:, :r] @ xx) \
+                + 1j * wrep * _real_times(ops["C"], vx)
             if "Kh" in ops:
-                zvx = zvx + 1j * (basis.PV["Kh"][:, :r] @ xx)
+                zvx = zvx + 1j * _real_times(ops["Kh"], vx)
             rhs = np.tile(B, (1, wr.size))                                  # column iw * m + j: input j
             res_norm = np.linalg.norm(scale[:, None] * (rhs - zvx), axis=0).reshape(wr.size, -1).max(axis=1)
             round_shifts = []

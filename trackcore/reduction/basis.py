@@ -101,15 +101,18 @@ class Basis:
     """Growing M-orthonormal real basis V with the products P V (P = K, M, C, K_h) and
     the projected matrices V^T P V kept up to date.  ``order`` "F" stores V and P V by
     columns (a new block is one contiguous stretch, and the memory of columns not yet
-    used is never touched: for big models), "C" by rows."""
+    used is never touched: for big models), "C" by rows.  ``keep``: the operators whose
+    products P V are stored (default all; M V always), the others' are projected and
+    dropped (big models: n x r each)."""
 
-    def __init__(self, n, operators: dict, capacity=64, order="C"):
+    def __init__(self, n, operators: dict, capacity=64, order="C", keep=None):
         self.ops = operators                                   # name -> sparse (n, n)
         self.n = n
         self.r = 0
         self.order = order
+        kept = set(operators) if keep is None else set(keep) | {"M"}
         self.V = np.empty((n, capacity), order=order)
-        self.PV = {k: np.empty((n, capacity), order=order) for k in operators}
+        self.PV = {k: np.empty((n, capacity), order=order) for k in operators if k in kept}
         self.red = {k: np.empty((capacity, capacity)) for k in operators}
 
     def _grow(self, need):
@@ -182,14 +185,18 @@ class Basis:
             self.V[:, r:r + k] = N
         nc = None
         for name, op in self.ops.items():
-            dest = self.PV[name][:, r:r + k]
             if name == "M":
+                dest = self.PV[name][:, r:r + k]
                 if not np.shares_memory(MN, dest):
                     dest[...] = MN
             else:
                 if nc is None:                                 # sparse products by rows
                     nc = np.ascontiguousarray(self.V[:, r:r + k])
-                dest[...] = op @ nc
+                if name in self.PV:
+                    dest = self.PV[name][:, r:r + k]
+                    dest[...] = op @ nc
+                else:
+                    dest = np.asarray(op @ nc)
             col = self.V[:, :r + k].T @ dest                   # (r + k, k)
             self.red[name][:r + k, r:r + k] = col
             self.red[name][r:r + k, :r + k] = col.T
