@@ -46,3 +46,39 @@ def test_singular_band_matrix_is_refused():
     rows, cols = np.nonzero(banded_matrix(10, 1, 1, dtype=float))
     with pytest.raises(NumericalError, match="singular"):
         BandSolver(rows, cols, 10).solve(a[rows, cols], np.ones(10))
+
+
+def test_small_pages_switches_numpy_huge_page_advice_off_and_back():
+    """small_pages runs its function with numpy's huge-page advice off (numpy's own
+    switch, the run-time form of NUMPY_MADVISE_HUGEPAGE=0), also when nested, and puts
+    back what was set before, on return and on an exception; results are untouched."""
+    from numpy._core import multiarray
+
+    from trackcore.linalg import small_pages
+
+    seen = []
+
+    @small_pages
+    def inner():
+        seen.append(multiarray._get_madvise_hugepage())
+        return np.arange(3.0)
+
+    @small_pages
+    def outer():
+        seen.append(multiarray._get_madvise_hugepage())
+        return inner()
+
+    @small_pages
+    def fails():
+        raise RuntimeError("inside")
+
+    before = multiarray._set_madvise_hugepage(True)
+    try:
+        np.testing.assert_array_equal(outer(), [0.0, 1.0, 2.0])
+        assert seen == [False, False]
+        assert multiarray._get_madvise_hugepage() is True
+        with pytest.raises(RuntimeError, match="inside"):
+            fails()
+        assert multiarray._get_madvise_hugepage() is True
+    finally:
+        multiarray._set_madvise_hugepage(before)

@@ -387,3 +387,27 @@ def test_default_workers_reads_the_environment(monkeypatch):
     monkeypatch.setenv("TRACKCORE_WORKERS", "two")
     with pytest.raises(ParameterError, match="TRACKCORE_WORKERS"):
         default_workers()
+
+
+def test_block_basis_keeping_only_m_v_projects_like_direct_products():
+    """The block basis of the rational Arnoldi reduction (Basis.add_block, M V kept, K V
+    and C V projected and dropped) against direct products: V is M-orthonormal and each
+    stored V^T P V equals V^T (P V) formed from the sparse matrices, over three blocks
+    (the second one partly dependent on the first, whose dependent columns are dropped)."""
+    from trackcore.reduction.basis import Basis, system_operators
+
+    system = fe2d.build(TrackParameters())
+    ops = system_operators(system)
+    n = system.n_dofs
+    rng = np.random.default_rng(4)
+    a = rng.standard_normal((n, 6))
+    basis = Basis(n, ops, capacity=4, order="F", keep=("M",))
+    assert set(basis.PV) == {"M"}
+    assert basis.add_block(a) == 6
+    assert basis.add_block(np.hstack([a[:, :3] @ rng.standard_normal((3, 2)), rng.standard_normal((n, 3))])) == 3
+    assert basis.add_block(rng.standard_normal((n, 4))) == 4
+    v = basis.V[:, :basis.r]
+    np.testing.assert_allclose(v.T @ (ops["M"] @ v), np.eye(13), atol=1e-10)
+    for name, op in ops.items():
+        direct = v.T @ (op @ v)
+        np.testing.assert_allclose(basis.reduced(name), 0.5 * (direct + direct.T), rtol=0, atol=1e-10 * abs(direct).max())

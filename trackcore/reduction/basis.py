@@ -211,7 +211,7 @@ class Basis:
         M X is formed once and carried through the combinations (M V is kept).  The
         block is worked on in place in the basis' free columns (big models: no fresh
         n x k temporaries, whose first touch costs more than the arithmetic)."""
-        X = np.array(vectors, dtype=float).reshape(self.n, -1)
+        X = np.asarray(vectors, dtype=float).reshape(self.n, -1)             # only read
         MX = np.asarray(self.ops["M"] @ X)
         nrm0 = np.sqrt(np.maximum(np.einsum("ij,ij->j", X, MX), 0.0))
         ok = np.isfinite(nrm0) & (nrm0 > 0)
