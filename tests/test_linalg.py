@@ -72,33 +72,36 @@ def test_small_pages_switches_numpy_huge_page_advice_off_and_back():
     """small_pages runs its function with numpy's huge-page advice off (numpy's own
     switch, the run-time form of NUMPY_MADVISE_HUGEPAGE=0), also when nested, and puts
     back what was set before, on return and on an exception; results are untouched."""
-    from numpy._core import multiarray
+    from trackcore.linalg import _madvise_switch, small_pages
 
-    from trackcore.linalg import small_pages
+    switch = _madvise_switch()
+    if switch is None:
+        pytest.skip("this numpy has no switch for its huge-page advice")
+    get, put = switch
 
     seen = []
 
     @small_pages
     def inner():
-        seen.append(multiarray._get_madvise_hugepage())
+        seen.append(get())
         return np.arange(3.0)
 
     @small_pages
     def outer():
-        seen.append(multiarray._get_madvise_hugepage())
+        seen.append(get())
         return inner()
 
     @small_pages
     def fails():
         raise RuntimeError("inside")
 
-    before = multiarray._set_madvise_hugepage(True)
+    before = put(True)
     try:
         np.testing.assert_array_equal(outer(), [0.0, 1.0, 2.0])
         assert seen == [False, False]
-        assert multiarray._get_madvise_hugepage() is True
+        assert get() is True
         with pytest.raises(RuntimeError, match="inside"):
             fails()
-        assert multiarray._get_madvise_hugepage() is True
+        assert get() is True
     finally:
-        multiarray._set_madvise_hugepage(before)
+        put(before)
