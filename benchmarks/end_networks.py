@@ -22,6 +22,7 @@ import numpy as np
 from trackcore import analytical, end_networks, registry
 from trackcore.parameters import TrackParameters
 from trackcore.system import log_frequencies
+from trackcore.user_cache import cache_directory
 
 BAND = (890.0, 1030.0)
 #: Earlier figures (docs/absorbing_ends.md; the default 67-sleeper FE2DTrack.fmu as reported
@@ -64,7 +65,7 @@ def main(argv=None):
           f"(fit {net.get('fit_time_s', float('nan')):.1f} s, cache {net.get('cache')}); passivity margin "
           f"{net['passivity_margin']:.2g}")
     if args.ship:                                 # the network as fitted by this build, for this model's key
-        fitted = end_networks.load_network(os.path.join(end_networks._cache_directory(), net["file_name"]))
+        fitted = end_networks.load_network(os.path.join(cache_directory(), net["file_name"]))
         fitted.info["provenance"] = f"fit_model_end_network (FIT_VERSION {end_networks.FIT_VERSION})"
         name = end_networks.fit_file_name(system.info["end_network_key"], shipped=True)
         end_networks.save_network(fitted, os.path.join(end_networks.SHIPPED_FITS, name))

@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "trackcore"
 #: The layers, lowest first (the list in docs/architecture.md).  Names are relative to
 #: ``trackcore``; "" is the package itself (its facade may import anything).
 LAYERS: list[tuple[str, ...]] = [
-    ("_version",),
+    ("_version", "user_cache"),
     ("parameters",),
     ("floquet",),
     ("linalg", "elements", "brick", "analytical"),

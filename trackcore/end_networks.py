@@ -38,6 +38,7 @@ import scipy.sparse.linalg as spla
 from .linalg import single_blas_thread
 from .parameters import NumericalError, ParameterError
 from .system import SecondOrderSystem
+from .user_cache import cache_directory
 
 __all__ = ["EndNetwork", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
            "fit_frequencies", "model_fit_data", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
@@ -676,15 +677,6 @@ def fit_frequencies() -> np.ndarray:
     return np.unique(np.concatenate([np.geomspace(*FIT_BAND, 240), np.arange(*PINNED_PINNED_BAND, 2.0)]))
 
 
-def _cache_directory():
-    d = os.environ.get("TRACKCORE_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "trackcore")
-    try:
-        os.makedirs(d, exist_ok=True)
-    except OSError:
-        return None
-    return d
-
-
 def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs):
     """What a model's end-network fit needs, on :func:`fit_frequencies`: (omega [rad/s],
     the right end's exact Z (n_omega, 2, 2), the sensitivities (per load: end-dof
@@ -761,7 +753,7 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
         if name in _FITTED:
             return _FITTED[name]
         shipped = fit_file_name(key, max_dofs, shipped=True)
-        for folder, file, origin in ((SHIPPED_FITS, shipped, "shipped"), (_cache_directory(), name, "hit")):
+        for folder, file, origin in ((SHIPPED_FITS, shipped, "shipped"), (cache_directory(), name, "hit")):
             path = os.path.join(folder, file) if folder else None
             if path and os.path.isfile(path):
                 net = _checked(load_network(path), f"the end network in {path}")
@@ -788,7 +780,7 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     net.info.update(cache="miss", file_name=name)
     if name is not None:
         _FITTED[name] = net
-        d = _cache_directory()
+        d = cache_directory()
         if d:
             save_network(net, os.path.join(d, name))
     return net

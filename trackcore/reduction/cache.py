@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..user_cache import cache_directory
 from .basis import ReducedSystem
 
 __all__ = ["CACHE_VERSION", "cache_directory", "add_cache_directory", "cache_file_name", "find", "load", "store",
@@ -29,18 +30,6 @@ CACHE_VERSION = "reduced-model-2"
 
 #: Read-only folders searched after :func:`cache_directory`, in the order added.
 _READ_ONLY_DIRECTORIES: list[Path] = []
-
-
-def cache_directory() -> Path | None:
-    """Folder of cached reduced models: ``$TRACKCORE_CACHE`` or ~/.cache/trackcore
-    (created if missing; None if it cannot be created, e.g. a read-only home in a
-    simulation host: reduced models are then not written)."""
-    d = Path(os.environ.get("TRACKCORE_CACHE") or Path.home() / ".cache" / "trackcore")
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return d
 
 
 def add_cache_directory(path) -> None:
