@@ -341,14 +341,14 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
 
     x_fit, evaluations, best = x0, 0, (np.inf, x0, 0)
     for rnd in range(1 + minimax_rounds):
-        if rnd:
-            objective.reweight(_model(x_fit, nb, k, z_ref, w_ref, s)[0])
         sol = so.least_squares(residual, x_fit, jac=jacobian, bounds=(lo, hi), method="trf", x_scale="jac",
                                max_nfev=max_iterations if rnd == 0 else round_iterations)
         x_fit, evaluations = sol.x, evaluations + int(sol.nfev)
-        largest = objective.largest_error(_model(x_fit, nb, k, z_ref, w_ref, s)[0])
-        if largest < best[0]:                         # the round with the smallest largest error
-            best = (largest, x_fit, rnd)
+        errors = objective.errors(_model(x_fit, nb, k, z_ref, w_ref, s)[0])
+        if errors.max() < best[0]:                    # the round with the smallest largest error
+            best = (float(errors.max()), x_fit, rnd)
+        if rnd < minimax_rounds:
+            objective.reweight(errors)
     largest, x_fit, best_round = best
     br, port = _unpack(x_fit, nb, k, z_ref, w_ref)
     unscale = dsc[:, None] * dsc[None, :]
@@ -498,17 +498,18 @@ class _Objective:
         h, _ = self._solve(z)
         return np.concatenate([(h[c] - hc) / hc for c, (_, hc) in enumerate(self.sens)])
 
-    def largest_error(self, z) -> float:
-        """The largest relative receptance error (exact path), or of Z when fitting Z only."""
+    def errors(self, z) -> np.ndarray:
+        """|relative receptance error| per (load, frequency) (exact path), or the relative
+        error of Z per frequency when fitting Z only."""
         if self.exact is not None:
-            return float(np.abs(self.receptance_error(z)).max())
-        return float(np.max(np.linalg.norm(z - self.zs, axis=(1, 2)) / self.nrm))
+            return np.abs(self.receptance_error(z))
+        return np.linalg.norm(z - self.zs, axis=(1, 2)) / self.nrm
 
-    def reweight(self, z):
-        """Lawson step: multiply each receptance row's weight by its error (relative to the
-        mean), so the next least-squares run leans towards the largest errors."""
-        e = np.abs(self.receptance_error(z))
-        self.row_weight = np.clip(self.row_weight * e / e.mean(), 1e-3, 1e3)
+    def reweight(self, errors):
+        """Lawson step: multiply each receptance row's weight by its error (``errors``, from
+        :meth:`errors`; relative to the mean), so the next least-squares run leans towards
+        the largest errors."""
+        self.row_weight = np.clip(self.row_weight * errors / errors.mean(), 1e-3, 1e3)
         self.row_weight /= self.row_weight.mean()
 
     def jacobian(self, dz, z):
