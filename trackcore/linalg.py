@@ -16,6 +16,7 @@ several times faster per frequency than SuperLU (``docs/table5.md``).
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 from typing import Callable
 
@@ -46,25 +47,35 @@ def _controller() -> ThreadpoolController:
     return _CONTROLLER
 
 
+def _outermost(context: Callable):
+    """Decorator factory: the decorated function runs inside ``context()`` on its
+    outermost call only (nested decorated calls, of any function, run as they are)."""
+    depth = [0]
+
+    def decorator(func):
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            if depth[0]:
+                return func(*args, **kwargs)
+            depth[0] += 1
+            try:
+                with context():
+                    return func(*args, **kwargs)
+            finally:
+                depth[0] -= 1
+
+        return wrapper
+
+    return decorator
+
+
+_in_one_blas_thread = _outermost(lambda: _controller().limit(limits=BLAS_THREADS, user_api="blas"))
+
+
 def single_blas_thread(func):
     """Decorator: run ``func`` with the BLAS thread pools at :data:`BLAS_THREADS`
     (threadpoolctl; nested calls do not re-enter the limit)."""
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        if _DEPTH[0]:
-            return func(*args, **kwargs)
-        _DEPTH[0] += 1
-        try:
-            with _controller().limit(limits=BLAS_THREADS, user_api="blas"):
-                return func(*args, **kwargs)
-        finally:
-            _DEPTH[0] -= 1
-
-    return wrapper
-
-
-_DEPTH = [0]
+    return _in_one_blas_thread(func)
 
 
 def _madvise_switch():
@@ -78,31 +89,30 @@ def _madvise_switch():
     return (get, put) if get is not None and put is not None else None
 
 
+@contextlib.contextmanager
+def _huge_page_advice_off():
+    switch = _madvise_switch()
+    if switch is None:
+        yield
+        return
+    before = bool(switch[0]())
+    switch[1](False)
+    try:
+        yield
+    finally:
+        switch[1](before)
+
+
+_with_small_pages = _outermost(_huge_page_advice_off)
+
+
 def small_pages(func):
     """Decorator: run ``func`` with numpy's huge-page advice for big arrays off (what
     ``NUMPY_MADVISE_HUGEPAGE=0`` does at start-up), restored afterwards.  For the big
     reductions, whose n x k work arrays are first touched once each: where transparent
     huge pages are given on advice with synchronous compaction (Linux 'madvise'), a
     first touch could take ~10 x as long as with small pages (``docs/table5.md``)."""
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        switch = _madvise_switch()
-        if switch is None or _PAGES_DEPTH[0]:
-            return func(*args, **kwargs)
-        _PAGES_DEPTH[0] += 1
-        before = bool(switch[0]())
-        switch[1](False)
-        try:
-            return func(*args, **kwargs)
-        finally:
-            switch[1](before)
-            _PAGES_DEPTH[0] -= 1
-
-    return wrapper
-
-
-_PAGES_DEPTH = [0]
+    return _with_small_pages(func)
 
 #: Orderings accepted by :func:`sparse_lu`: SuperLU's minimum degree or natural column
 #: order, or "RCM": the reverse Cuthill-McKee band order of the matrix, then natural order
