@@ -105,9 +105,8 @@ def test_simulate_fmu_runs_the_native_fmu(native_fmus):
 def test_libcosimpy_run_equals_the_stepper_and_fmpy(native_fmus):
     """A second, independent master: OSP libcosim (libcosimpy) runs the native FMI 2
     FE2D FMU, force overridden before every step; equal to the fmpy run (fixed step: libcosim's step size is an
-    integer number of ns).  Reference and tolerance as above.  Run in a child process;
-    a crash while libcosim tears down after delivering the result only warns (known
-    libcosim teardown issue, see README)."""
+    integer number of ns).  Reference and tolerance as above.  Run in a child process,
+    which must exit normally."""
     pytest.importorskip("libcosimpy")
     import fmu_children
     from fmu_helpers import run_in_child
@@ -115,8 +114,7 @@ def test_libcosimpy_run_equals_the_stepper_and_fmpy(native_fmus):
     fmu = native_fmus["fe2d", 2]
     forces, _ = _history(1, 200)
     h = 2e-5
-    r = run_in_child(fmu_children.libcosim_run, str(fmu.path), forces[:, 0].tolist(), h,
-                     tolerate_crash_at_exit=True)
+    r = run_in_child(fmu_children.libcosim_run, str(fmu.path), forces[:, 0].tolist(), h)
     y = np.array(r["outputs"])
     y_ref, bound = zoh_reference(fmu.source.state_space, forces, np.full(len(forces), h))
     assert y.shape == y_ref.shape

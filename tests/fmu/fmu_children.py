@@ -273,6 +273,10 @@ def hostile_sequence(fmu_path: str, sequence: str) -> dict:
                 call("getString of an Integer", fmu.getString, [vr["n_states"]])
                 call("setReal of an Integer", fmu.setReal, [vr["n_states"]], [3.0])
                 call("setReal of an output", fmu.setReal, [vr[outputs[0]]], [1.0])
+            elif sequence == "printf_directives":
+                call("setString of a Real with printf directives", fmu.setString, [vr[inputs[0]]],
+                     ["%s%s%s%s%n%n%n"])
+                call("getInteger of an unknown reference", fmu.getInteger, [987654])
             elif sequence == "garbage_states":
                 for k, junk in enumerate([b"", b"garbage", b"{\"format\": 1}", b"\xff\xfe\x00", b"[1, 2, 3]"]):
                     state = call(f"deSerializeFMUstate #{k + 1}", fmu.deSerializeFMUstate, junk)

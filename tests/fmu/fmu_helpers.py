@@ -37,40 +37,18 @@ def _child(queue, func, args, kwargs):
         queue.put(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
 
 
-#: How often a child that delivered its result and then aborted while its interpreter shut
-#: down is run again before the test fails.  pythonfmu 0.7.0's teardown aborts ("corrupted
-#: double-linked list", SIGABRT) in a few % of processes that had FMU instances, after
-#: every result was delivered, also in runs without any misuse (README, FMUs, "Limits of
-#: pythonfmu").  Measured in two full test runs on the loaded machine: 2 and 5 such aborts
-#: (of ~150 children each), once twice in a row for the same child, and none in 150
-#: children run in loops; a child that aborts in all four runs fails the test.
-CRASH_AT_EXIT_RETRIES = 3
-
-
-def run_in_child(func, *args, timeout: float = 120.0, tolerate_crash_at_exit: bool = False,
-                 crash_at_exit_retries: int = CRASH_AT_EXIT_RETRIES, **kwargs):
+def run_in_child(func, *args, timeout: float = 120.0, **kwargs):
     """Run ``func(*args, **kwargs)`` in a spawned child process and return its result.
 
-    The child exiting abnormally (signal, non-zero code) before its result, or hanging,
-    fails the test with that fact; an exception in the child is re-raised here as
-    AssertionError.  A child that delivered its result and then died while its
-    interpreter shut down is run again (with a warning), ``crash_at_exit_retries`` times,
-    and fails the test when every run ended so.  ``tolerate_crash_at_exit``: such a
-    child only warns (used for libcosimpy, whose teardown was seen to abort with heap
-    corruption once in ~15 runs, after the simulation had finished; see README, FMUs)."""
-    import warnings
-
-    for attempt in range(crash_at_exit_retries + 1):
-        value, crashed = _run_once(func, args, kwargs, timeout)
-        if crashed is None:
-            return value
-        if tolerate_crash_at_exit:
-            warnings.warn(crashed + " (tolerated: interpreter teardown after the run)", RuntimeWarning)
-            return value
-        if attempt < crash_at_exit_retries:
-            warnings.warn(crashed + " (pythonfmu teardown abort after the result; running the child again)",
-                          RuntimeWarning)
-    pytest.fail(crashed + f", in {crash_at_exit_retries + 1} runs of {getattr(func, '__name__', func)}")
+    The child exiting abnormally (signal, non-zero code), before its result or after it
+    while its interpreter shut down, or hanging, fails the test with that fact; an
+    exception in the child is re-raised here as AssertionError.  (A crash at exit is a
+    crash of the host: pythonfmu 0.7.0's double release at exit, see README, FMUs, is
+    prevented inside the slave, so no such crash is excused.)"""
+    value, crashed = _run_once(func, args, kwargs, timeout)
+    if crashed is not None:
+        pytest.fail(crashed + f" ({getattr(func, '__name__', func)})")
+    return value
 
 
 def _run_once(func, args, kwargs, timeout):

@@ -332,7 +332,7 @@ def test_libcosim_runs_the_3d_fmu_like_fmpy(track_fmu, kind):
     rng = np.random.default_rng(5)
     force = 1e5 * rng.standard_normal((200, 2))
     path, _ = track_fmu(kind, "FE3DRigidSleeperTrack")
-    r = run_in_child(libcosim_two_inputs, path, force.tolist(), 1e-4, timeout=300, tolerate_crash_at_exit=True)
+    r = run_in_child(libcosim_two_inputs, path, force.tolist(), 1e-4, timeout=300)
     got = np.array(r["outputs"])
     with FmuSession(path) as s:
         s.initialise()

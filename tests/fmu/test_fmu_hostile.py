@@ -59,6 +59,19 @@ def test_unknown_references_and_wrong_types_are_logged_and_survived(fmus, sequen
         assert any("is a Real, not a Integer" in m for m in errors) and any("cannot be set" in m for m in errors)
 
 
+def test_printf_directives_in_a_value_reach_the_log_as_written(fmus):
+    """A string value full of printf directives ('%s', '%n') set on a Real: the FMI 2
+    logger takes a printf format and fmpy's logger formats it, so the error message
+    quoting the value must arrive with every '%' as written (the FMU doubles them)
+    instead of making the host read or write through garbage arguments."""
+    r = _run(fmus, "FE2DTrack", "printf_directives")
+    assert all(status == FMI_OK for _, status in r["calls"]), r["calls"]
+    assert any("(value '%s%s%s%s%n%n%n')" in m for m in _errors(r)), _errors(r)
+    assert any("unknown value reference 987654" in m for m in _errors(r))
+    # the build message's per-cent figure arrives with one '%'
+    assert any("%)" in m and "%%" not in m for s, m in r["messages"] if "built model" in m)
+
+
 def test_garbage_fmu_states_are_refused_and_survived(fmus):
     """Five byte strings that are no serialised state: deserialising returns fmi2OK (a
     marker), setFMUstate logs an error naming the cause and leaves the instance as it

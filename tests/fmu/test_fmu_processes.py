@@ -64,7 +64,7 @@ def test_libcosim_runs_the_fmus_like_fmpy(fmus):
     force = 1e5 * rng.standard_normal(300)
     for name in ("TwoDofTrack", "FE2DTrack"):
         for start in (None, {"sleeper_mass": 400.0}):
-            r = run_in_child(libcosim_run, fmus[name], force, 1e-4, start, tolerate_crash_at_exit=True)
+            r = run_in_child(libcosim_run, fmus[name], force, 1e-4, start)
             got = np.array(r["outputs"])
             ref = simulate_fmu_held_input(fmus[name], force, 1e-4, start_values=start)
             assert got.shape == ref.shape

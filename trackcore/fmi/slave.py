@@ -29,11 +29,14 @@ modules already in ``sys.modules``).
 """
 from __future__ import annotations
 
+import atexit
 import copy
 import ctypes
 import json
 import math
+import os
 import sys
+import threading
 import time
 from collections import OrderedDict
 from pathlib import Path
@@ -107,6 +110,9 @@ class BoundedInteger(Integer):
 #: Extra references to the FMU script modules' globals, one per class definition (see
 #: TrackSlave.__init_subclass__).
 _SCRIPT_GLOBALS_REFS: list = []
+#: Path -> ``finalizePythonInterpreter`` of each pythonfmu binary loaded in this process
+#: (see :func:`_release_interpreter_state_before_exit`).
+_PYTHONFMU_RELEASES: dict = {}
 
 _MODEL_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
 _MODEL_CACHE_SIZE = 8
@@ -131,6 +137,12 @@ class TrackSlave(Fmi2Slave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=5e-5)
 
     # ------------------------------------------------------------------ set-up
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """Queue ``msg`` for the host's logger with every '%' doubled: the FMI 2 logger
+        takes a printf format (a value such as '%s' in a message crashed a host that
+        formats it)."""
+        super().log(str(msg).replace("%", "%%"), status, category)
+
     def __init_subclass__(cls, **kwargs):
         """Work around a reference-count bug of pythonfmu 0.6.x-0.7.0's binary.
 
@@ -155,6 +167,8 @@ class TrackSlave(Fmi2Slave):
         if not spec.is_system:
             raise TypeError(f"model {self.model!r} is analytical: an FMU needs a system model")
         self._spec = spec
+        if self.resources:
+            _release_interpreter_state_before_exit(Path(self.resources).parent)
         if spec.reduction is not None and spec.reduction.cached and self.resources:
             shipped = Path(self.resources) / SHIPPED_MODELS_FOLDER
             if shipped.is_dir():
@@ -469,7 +483,9 @@ class TrackSlave(Fmi2Slave):
             self._initialise()
         except Exception as exc:
             _survive_fatal(self)
-            raise RuntimeError(f"{self.instance_name}: initialisation failed: {type(exc).__name__}: {exc}") from None
+            # pythonfmu logs this text as the logger's printf format: '%' doubled as in log()
+            text = f"{self.instance_name}: initialisation failed: {type(exc).__name__}: {exc}"
+            raise RuntimeError(text.replace("%", "%%")) from None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by ``step_size``; False (fmi2Discard, state unchanged, logged) for a
@@ -598,6 +614,41 @@ def _survive_fatal(slave) -> None:
     incref.restype = None
     for obj in (slave, type(slave), slave.log_queue):
         incref(obj)
+
+
+def _release_interpreter_state_before_exit(fmu_folder: Path) -> None:
+    """Keep pythonfmu 0.7.0's binary from releasing its interpreter state twice at exit.
+
+    The binary holds its interpreter state in a static ``shared_ptr`` and also resets it
+    in a library destructor (``finalizePythonInterpreter``).  The library cannot be
+    unloaded (it has unique C++ symbols), so at process exit the C++ static destructor
+    frees the state first and the library destructor then releases the freed block
+    again: heap corruption ("corrupted double-linked list") after the host's work was
+    done, in some exits (valgrind: invalid read in finalizePythonInterpreter of a block
+    freed by the exit handlers).  Calling ``finalizePythonInterpreter`` once from Python's
+    own exit, before those two, leaves both with nothing to release.  Only on Linux, and
+    only where the host started Python on the process's main thread (where pythonfmu
+    started the interpreter itself, its finalisation runs from that very function)."""
+    if not sys.platform.startswith("linux") or threading.main_thread().native_id != os.getpid():
+        return
+    for library in sorted((fmu_folder / "binaries" / "linux64").glob("*.so")):
+        key = str(library)
+        if key in _PYTHONFMU_RELEASES:
+            continue
+        try:       # only a library this process has already loaded; never load one
+            release = ctypes.CDLL(key, mode=os.RTLD_NOLOAD | os.RTLD_LAZY).finalizePythonInterpreter
+        except (OSError, AttributeError):
+            continue
+        release.argtypes, release.restype = [], None
+        if not _PYTHONFMU_RELEASES:
+            atexit.register(_release_all)
+        _PYTHONFMU_RELEASES[key] = release
+
+
+def _release_all() -> None:
+    for release in _PYTHONFMU_RELEASES.values():
+        release()
+    _PYTHONFMU_RELEASES.clear()
 
 
 def _same(a, b) -> bool:
