@@ -139,3 +139,22 @@ def test_bay_operator_equals_the_sparse_product(coarse):
     m = coarse.mass + sp.diags(rng.uniform(size=coarse.n_dofs))
     with pytest.raises(ValueError, match="equal bays"):
         BayOperator(st, m)
+
+
+def test_bay_operator_of_two_matrices_equals_the_sum_of_sparse_products(coarse):
+    """M a + C b in one pass by bays against scipy's two sparse products of the whole
+    matrices (the reference), real and complex a, b: equal to round-off; the number of
+    vectors must match the number of matrices."""
+    st = bay_structure(coarse)
+    rng = np.random.default_rng(7)
+    op = BayOperator(st, coarse.mass, coarse.damping)
+    a = rng.standard_normal(coarse.n_dofs) + 1j * rng.standard_normal(coarse.n_dofs)
+    b = rng.standard_normal(coarse.n_dofs) + 1j * rng.standard_normal(coarse.n_dofs)
+    for u, v in ((a, b), (a.real, b.real), (a.real, b)):
+        ref = coarse.mass @ u + coarse.damping @ v
+        assert np.max(np.abs(op(u, v) - ref)) <= 1e-13 * np.max(np.abs(ref))
+    block = np.column_stack([a.real, a.imag])
+    ref = coarse.mass @ block + coarse.damping @ block
+    assert np.max(np.abs(op(block, block) - ref)) <= 1e-13 * np.max(np.abs(ref))
+    with pytest.raises(ValueError, match="2 vectors"):
+        op(a)

@@ -16,6 +16,7 @@ from functools import partial
 from typing import Callable
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..linalg import small_pages
 from ..parameters import ParameterError
@@ -46,6 +47,11 @@ def _real_times(a, v):
     return out[:, :v.shape[1]] + 1j * out[:, v.shape[1]:]
 
 
+def _mass_damping_times(M, C, a, b):
+    """M a + C b for real sparse M, C and real or complex a, b."""
+    return _real_times(M, a) + _real_times(C, b)
+
+
 def _arnoldi_at(omega: float) -> dict:
     """Factorise Z(w0) and run ``steps`` shift-and-invert Arnoldi steps on the linearised
     pencil at s0 = i w0 for each input column (see :func:`arnoldi_reduce`); returns, per
@@ -58,9 +64,8 @@ def _arnoldi_at(omega: float) -> dict:
     cplx = bool(omega) or "Kh" in ops
     s0 = 1j * omega if cplx else 0.0
     steps = job["steps"] if omega else job["static_steps"]
-    M, C = job["products"]
     dtype = complex if cplx else float
-    tops = [_two_level_arnoldi(solve, M, C, np.asarray(B[:, col], dtype=dtype), s0, gamma, steps)
+    tops = [_two_level_arnoldi(solve, job["products"], np.asarray(B[:, col], dtype=dtype), s0, gamma, steps)
             for col in range(B.shape[1])]
     t2 = time.perf_counter()
     return dict(omega=omega, vectors=tops, factorization_s=t1 - t0, solve_s=t2 - t1)
@@ -68,28 +73,35 @@ def _arnoldi_at(omega: float) -> dict:
 
 def _orthogonalize(basis, v):
     """v minus its components along the orthonormal rows of ``basis`` (classical
-    Gram-Schmidt, again if the norm fell by over 1/sqrt(2)); returns (v, coefficients, norm)."""
+    Gram-Schmidt, again if the norm fell by over 1/sqrt(2)); returns (v, coefficients, norm).
+    A contiguous v of the basis' type is worked on in place (BLAS gemv: one pass over
+    the basis per product, no conjugated copies)."""
     nrm = np.linalg.norm(v)
-    h = np.zeros(basis.shape[0], dtype=np.result_type(basis, v))
+    dtype = np.result_type(basis, v)
+    h = np.zeros(basis.shape[0], dtype=dtype)
+    if not basis.shape[0]:
+        return v, h, nrm
+    bt = basis.T                                               # (n, j), columns = the basis
+    if not (bt.flags.f_contiguous and v.dtype == dtype and v.flags.c_contiguous and v.ndim == 1):
+        bt, v = np.asfortranarray(bt, dtype=dtype), np.array(v, dtype=dtype)
+    gemv = sla.get_blas_funcs("gemv", (bt,))
     for _ in range(2):
-        if not basis.shape[0]:
-            break
-        c = (basis @ v.conj()).conj()
-        v = v - basis.T @ c
-        h = h + c
+        c = gemv(1.0, bt, v, trans=2)                          # basis^H v
+        v = gemv(-1.0, bt, c, beta=1.0, y=v, overwrite_y=True)
+        h += c
         before, nrm = nrm, np.linalg.norm(v)
         if nrm > 0.7071 * before:
             break
     return v, h, nrm
 
 
-def _two_level_arnoldi(solve, M, C, b, s0, gamma, steps):
+def _two_level_arnoldi(solve, mc, b, s0, gamma, steps):
     """Up to ``steps`` shift-and-invert Arnoldi vectors at s0 of the linearised pencil
     of s^2 M + s C + K (scaled by ``gamma`` [rad/s]) from the start [x0; (s0/gamma) x0],
     x0 = Z(s0)^-1 b, in two levels: each vector is [U a; U b], U an orthonormal basis of
     the displacement halves, so that the Gram-Schmidt steps work on n-vectors and short
-    coefficient vectors (the same Krylov space as on the 2n-vectors); ``M``, ``C``:
-    callables v -> M v, C v; returns the displacement halves U a, (n, <= steps)."""
+    coefficient vectors (the same Krylov space as on the 2n-vectors); ``mc``: the
+    callable (a, b) -> M a + C b; returns the displacement halves U a, (n, <= steps)."""
     n = b.size
     dtype = np.result_type(b, s0)
     U = np.empty((steps + 1, n), dtype=dtype)                  # rows: orthonormal displacement basis
@@ -113,9 +125,13 @@ def _two_level_arnoldi(solve, M, C, b, s0, gamma, steps):
         n_vec = k + 1
         if n_vec == steps:
             break
-        q = U[:j].T @ np.column_stack([A[k, :j], Bc[k, :j]])    # displacement and velocity halves
-        q1, q2 = q[:, 0], q[:, 1]
-        y1 = -np.asarray(solve(M(gamma * q2 + s0 * q1) + C(q1))).ravel()
+        gemm = sla.get_blas_funcs("gemm", (U,))
+        q = gemm(1.0, U[:j].T, np.asfortranarray(np.column_stack([A[k, :j], Bc[k, :j]])))   # (n, 2), by columns:
+        q1, q2 = q[:, 0], q[:, 1]                               # displacement and velocity halves
+        q2 *= gamma
+        q2 += s0 * q1
+        y1 = np.asarray(solve(mc(q2, q1))).ravel()
+        y1 = np.negative(y1, out=y1) if y1.flags.writeable and y1.flags.c_contiguous else -y1
         y0 = np.linalg.norm(y1)
         y1, h, nu = _orthogonalize(U[:j], y1)
         top[:] = 0.0
@@ -214,12 +230,12 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
     if factorization not in FACTORIZATIONS:
         raise ParameterError(f"factorization must be one of {FACTORIZATIONS}, got {factorization!r}")
     used = "given" if factorize is not None else "sparse_lu"
-    products = tuple(partial(_real_times, ops[k]) for k in ("M", "C"))
+    products = partial(_mass_damping_times, ops["M"], ops["C"])
     if factorize is None and factorization == "bays":
         bays = bay_structure(system, [ops[k] for k in ops])
         if bays is not None:
             factorize, used = bays.factorize, f"bays ({bays.n_bays} bays of {bays.n_kinds} kinds)"
-            products = tuple(BayOperator(bays, ops[k]) for k in ("M", "C"))
+            products = BayOperator(bays, ops["M"], ops["C"])
         else:
             used = "sparse_lu (bays not periodic)"
     _ARNOLDI_JOB.clear()
@@ -260,7 +276,7 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
             br = basis.V[:, :r].T @ B
             xr = reduced_response(mats["M"], mats["C"], kr, br, w_grid)
             h = np.einsum("pr,frm->fpm", br.T, xr)
-            coords = np.hstack([basis.V[:, :r].T @ (ops["M"] @ s) for s in small_coords])
+            coords = np.hstack([basis.PV["M"][:, :r].T @ s for s in small_coords])     # V^T M s
             q, sv, _ = np.linalg.svd(coords, full_matrices=False)
             q = q[:, sv > 1e-8 * sv.max()]
             sm = {k: q.T @ a @ q for k, a in mats.items()}

@@ -264,42 +264,52 @@ class BayOperator:
     detected (its bays of one kind have equal rows), by bays: one sparse block per kind
     applied to all its bays' windows of x at once (many vectors per pass over the
     block, instead of one pass over the whole matrix), interface rows as they are.
-    Checked against ``matrix @ x`` once (ValueError if it differs beyond round-off)."""
+    With further matrices ``others`` (same structure), y = A x + A_2 x_2 + ... in one
+    pass (their blocks side by side), called as ``op(x, x_2, ...)``.  Checked against
+    the sparse products once (ValueError if it differs beyond round-off)."""
 
-    def __init__(self, structure: BayStructure, matrix):
+    def __init__(self, structure: BayStructure, matrix, *others):
         st = self.st = structure
-        a = sp.csr_matrix(matrix)
+        mats = [sp.csr_matrix(a) for a in (matrix,) + others]
+        self.n_terms = len(mats)
         self.kinds = []
         for r in np.unique(st.kind):
             s, e = st.span(r)
             i0, i1 = (int(v) for v in st.inner[r])
             bays = np.flatnonzero(st.kind == r)
-            self.kinds.append((a[i0:i1, s:e].tocsr(), bays, np.array([st.span(b)[0] for b in bays]), e - s))
+            block = sp.hstack([a[i0:i1, s:e] for a in mats], format="csr")
+            self.kinds.append((block, bays, np.array([st.span(b)[0] for b in bays]), e - s))
         self.faces = np.concatenate([np.arange(g0, g1) for g0, g1 in st.iface])
-        self.face_rows = a[self.faces]
-        x = np.random.default_rng(1).standard_normal(st.n)
-        ref = a @ x
-        if np.max(np.abs(self(x) - ref)) > 1e-12 * max(np.max(np.abs(ref)), 1e-300):
+        self.face_rows = sp.hstack([a[self.faces] for a in mats], format="csr")
+        rng = np.random.default_rng(1)
+        xs = [rng.standard_normal(st.n) for _ in mats]
+        ref = sum(a @ x for a, x in zip(mats, xs))
+        if np.max(np.abs(self(*xs) - ref)) > 1e-12 * max(np.max(np.abs(ref)), 1e-300):
             raise ValueError("the matrix does not have the bay structure's equal bays")
 
-    def __call__(self, x):
+    def __call__(self, x, *others):
         st = self.st
-        x = np.asarray(x)
-        cplx = np.iscomplexobj(x)
-        xr = x.reshape(st.n, -1)
-        if cplx:
-            xr = np.hstack([xr.real, xr.imag])
-        c = xr.shape[1]
+        xs = [np.asarray(v) for v in (x,) + others]
+        if len(xs) != self.n_terms:
+            raise ValueError(f"{self.n_terms} vectors (or blocks) expected, got {len(xs)}")
+        cplx = any(np.iscomplexobj(v) for v in xs)
+        shape = xs[0].shape
+        parts = []
+        for v in xs:
+            vr = v.reshape(st.n, -1)
+            parts.append(np.hstack([vr.real, vr.imag]) if cplx else vr)
+        c = parts[0].shape[1]
         out = np.empty((st.n, c))
         for block, bays, starts, width in self.kinds:
-            win = np.empty((width, bays.size * c))
-            for j, s in enumerate(starts):
-                win[:, j * c:(j + 1) * c] = xr[s:s + width]
+            win = np.empty((self.n_terms * width, bays.size * c))
+            for t, xr in enumerate(parts):
+                for j, s in enumerate(starts):
+                    win[t * width:(t + 1) * width, j * c:(j + 1) * c] = xr[s:s + width]
             y = block @ win
             for j, b in enumerate(bays):
                 out[st.inner[b, 0]:st.inner[b, 1]] = y[:, j * c:(j + 1) * c]
-        out[self.faces] = self.face_rows @ xr
+        out[self.faces] = self.face_rows @ (np.vstack(parts) if self.n_terms > 1 else parts[0])
         if cplx:
             h = c // 2
             out = out[:, :h] + 1j * out[:, h:]
-        return out.reshape(x.shape)
+        return out.reshape(shape)
