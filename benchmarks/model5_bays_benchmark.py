@@ -2,6 +2,7 @@
 same reduction with one sparse LU per expansion point, side by side in one run.
 
     python benchmarks/model5_bays_benchmark.py [--default-mesh] [--repeat N] [--no-check] [--baseline DIR]
+                                               [--no-sparse-lu]
 
 Each run is a fresh Python process (one process, no workers; peak memory is its
 ``ru_maxrss``) timing what ``registry.receptance`` does for 400 frequencies on an empty
@@ -10,7 +11,8 @@ cache: build Model 5, reduce it (rational Arnoldi, ``factorization`` 'bays' or
 The two factorisations alternate (``--repeat`` pairs) so that both see the same load of
 a shared machine; the load average is printed with every run.  ``--baseline DIR`` adds,
 in each set, a 'bays' run of the package in DIR (a checkout of an earlier version: the
-same measurement of the code before a change, side by side).  Each row gives the split
+same measurement of the code before a change, side by side); ``--no-sparse-lu`` leaves
+the (slow) sparse-LU runs out, for timing 'bays' against the baseline only.  Each row gives the split
 of its time: build, factorisations, Arnoldi steps, the rest of the reduction (basis,
 projections, error estimate) and the 400-frequency solve of the reduced model.  The
 first 'bays' run is also checked (not timed) against direct sparse solves of the full
@@ -97,6 +99,7 @@ def main(argv=None) -> int:
     ap.add_argument("--default-mesh", action="store_true", help="Model 5's default mesh instead of the paper-size one")
     ap.add_argument("--repeat", type=int, default=1, help="pairs of runs (default 1)")
     ap.add_argument("--no-check", action="store_true", help="skip the direct-solve check")
+    ap.add_argument("--no-sparse-lu", action="store_true", help="leave out the sparse-LU runs")
     ap.add_argument("--baseline", default=None, metavar="DIR",
                     help="also time 'bays' with the trackcore package of this checkout (an earlier version)")
     args = ap.parse_args(argv)
@@ -105,7 +108,8 @@ def main(argv=None) -> int:
         return 0
     options = {} if args.default_mesh else PAPER_SIZE_MESH
     rows = []
-    runs = [("bays", None), ("sparse_lu", None)] + ([("bays", args.baseline)] if args.baseline else [])
+    runs = [("bays", None)] + ([] if args.no_sparse_lu else [("sparse_lu", None)]) + (
+        [("bays", args.baseline)] if args.baseline else [])
     with tempfile.TemporaryDirectory(prefix="model5_bays_") as tmp:
         npy = {f"{m}{'_baseline' if b else ''}": str(Path(tmp) / f"{m}{'_baseline' if b else ''}.npy") for m, b in runs}
         for i in range(args.repeat):
@@ -117,7 +121,8 @@ def main(argv=None) -> int:
                 rows[-1]["label"] = rows[-1]["factorization"] + (" [baseline]" if base else "")
                 print(f"  {rows[-1]['label']}: {rows[-1]['time_s']:.1f} s", file=sys.stderr, flush=True)
         h = {k: np.load(v) for k, v in npy.items()}
-        versus = float(np.max(np.abs(h["bays"] - h["sparse_lu"]) / np.abs(h["sparse_lu"])))
+        versus = (None if args.no_sparse_lu else
+                  float(np.max(np.abs(h["bays"] - h["sparse_lu"]) / np.abs(h["sparse_lu"]))))
         versus_base = (float(np.max(np.abs(h["bays"] - h["bays_baseline"]) / np.abs(h["bays_baseline"])))
                        if args.baseline else None)
     mesh = "default mesh" if args.default_mesh else "paper-size mesh " + json.dumps(PAPER_SIZE_MESH)
@@ -134,7 +139,8 @@ def main(argv=None) -> int:
               f"{r['estimate']:>10.1e}{r['peak_mb']:>9.0f}{r['load_before']:>6.1f}{r['load_after']:>6.1f}")
     bays = [r["time_s"] for r in rows if r["label"].startswith("bays") and "[baseline]" not in r["label"]]
     lu = [r["time_s"] for r in rows if r["label"].startswith("sparse_lu")]
-    print(f"time ratio sparse_lu / bays (runs side by side): {sum(lu) / sum(bays):.2f}; time = wall clock [s], "
+    ratio = f"time ratio sparse_lu / bays (runs side by side): {sum(lu) / sum(bays):.2f}; " if lu else ""
+    print(f"{ratio}time = wall clock [s], "
           "CPU = user + system time of the run's process (imports included); split: build, factorisations, "
           "Arnoldi steps, rest of the reduction (basis, projections, estimate), 400 frequencies; "
           "load = 1-minute load average before and after each run")
@@ -145,7 +151,8 @@ def main(argv=None) -> int:
     if "direct_max_rel_error" in rows[0]:
         print(f"bays model vs direct sparse solves of the full model at {', '.join(f'{x:g}' for x in CHECK_HZ)} Hz: "
               f"max rel. error {rows[0]['direct_max_rel_error']:.1e}")
-    print(f"bays model vs sparse_lu model at the 400 frequencies: max rel. difference {versus:.1e}")
+    if versus is not None:
+        print(f"bays model vs sparse_lu model at the 400 frequencies: max rel. difference {versus:.1e}")
     return 0
 
 
