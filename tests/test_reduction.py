@@ -345,6 +345,31 @@ def test_arnoldi_reduce_meets_its_tolerance_against_the_full_model():
     np.testing.assert_allclose(red.output_matrix, red.input_matrix.T, rtol=0, atol=0)
 
 
+def test_arnoldi_gram_schmidt_in_place_removes_the_basis_components():
+    """The Arnoldi steps' Gram-Schmidt (BLAS gemv, in place) against an orthonormal
+    basis (rows, from a QR factorisation: the reference), complex and real: the result
+    is orthogonal to the basis, the coefficients are basis^H v, v = basis^T h + result,
+    and the norm returned is the result's."""
+    from trackcore.reduction.arnoldi import _orthogonalize
+
+    rng = np.random.default_rng(11)
+    for dtype in (complex, float):
+        a = rng.standard_normal((500, 7)) + (1j * rng.standard_normal((500, 7)) if dtype is complex else 0)
+        q = np.linalg.qr(a)[0]
+        basis = np.ascontiguousarray(q.T)                  # orthonormal rows, as the Arnoldi keeps them
+        v = rng.standard_normal(500) + (1j * rng.standard_normal(500) if dtype is complex else 0)
+        coeff = q.conj().T @ v
+        y, h, nrm = _orthogonalize(basis, v.copy())
+        assert np.max(np.abs(basis.conj() @ y)) <= 1e-13 * np.linalg.norm(v)
+        assert np.max(np.abs(h - coeff)) <= 1e-13 * np.linalg.norm(v)
+        assert np.max(np.abs(basis.T @ h + y - v)) <= 1e-13 * np.linalg.norm(v)
+        assert nrm == pytest.approx(np.linalg.norm(y), rel=1e-14)
+        strided = np.column_stack([v, v])[:, 0]           # not contiguous: worked on a copy
+        y2, _, _ = _orthogonalize(basis, strided)
+        assert np.array_equal(strided, v)
+        assert np.max(np.abs(y2 - y)) <= 1e-13 * np.linalg.norm(v)
+
+
 @pytest.mark.slow
 def test_arnoldi_reduce_two_inputs_and_workers_do_not_change_the_result():
     """Model 3 (2,250 dofs, two wheel forces): the 2x2 receptance within 1e-3 of the
