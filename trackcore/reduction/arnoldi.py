@@ -116,6 +116,7 @@ def _two_level_arnoldi(solve, mc, b, s0, gamma, steps):
     top[0], bottom[0] = nu0, (s0 / gamma) * nu0
     beta0 = np.hypot(abs(top[0]), abs(bottom[0]))
     n_vec = 0
+    gemm = sla.get_blas_funcs("gemm", (U,))
     for k in range(steps):
         r = np.concatenate([top[:j], bottom[:j]])
         r, _, nr = _orthogonalize(np.hstack([A[:k, :j], Bc[:k, :j]]), r)
@@ -125,9 +126,8 @@ def _two_level_arnoldi(solve, mc, b, s0, gamma, steps):
         n_vec = k + 1
         if n_vec == steps:
             break
-        gemm = sla.get_blas_funcs("gemm", (U,))
-        q = gemm(1.0, U[:j].T, np.asfortranarray(np.column_stack([A[k, :j], Bc[k, :j]])))   # (n, 2), by columns:
-        q1, q2 = q[:, 0], q[:, 1]                               # displacement and velocity halves
+        q = gemm(1.0, U[:j].T, np.asfortranarray(np.column_stack([A[k, :j], Bc[k, :j]])))   # (n, 2) by columns:
+        q1, q2 = q[:, 0], q[:, 1]                               # the displacement and velocity halves
         q2 *= gamma
         q2 += s0 * q1
         y1 = np.asarray(solve(mc(q2, q1))).ravel()
