@@ -8,7 +8,11 @@ M, C, K with the networks), its reduced state space (what the FMUs step) and, wi
 h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
 size and the fit time (first build: the fit; then the cache), with the load average.
 
-Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 8] [--fmu] [--ship]
+Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 8] [--railpad-stiffness K] [--fmu] [--ship]
+
+``--railpad-stiffness`` [N/m] (Table 1: 195e6) measures a refit: with other parameters the
+network is fitted on the first build (minutes; set ``TRACKCORE_CACHE`` to an empty folder
+to fit again).
 """
 from __future__ import annotations
 
@@ -46,11 +50,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sleepers", type=int, default=9)
     ap.add_argument("--elements", type=int, default=8)
+    ap.add_argument("--railpad-stiffness", type=float, default=None, metavar="K",
+                    help="railpad stiffness k_p [N/m] (default: Table 1's)")
     ap.add_argument("--fmu", action="store_true", help="also export and identify a native FMU (minutes)")
     ap.add_argument("--ship", action="store_true",
                     help="copy the fitted network into the package's shipped fits (maintainers, Table 1 parameters)")
     args = ap.parse_args(argv)
-    p = TrackParameters()
+    p = TrackParameters() if args.railpad_stiffness is None else \
+        TrackParameters().replace(railpad_stiffness=args.railpad_stiffness)
+    if args.ship and p != TrackParameters():
+        ap.error("--ship is for the Table 1 parameters")
     opts = dict(n_sleepers=args.sleepers, elements_per_span=args.elements, ends="semi_infinite_network")
     f = log_frequencies()
     rows = []
