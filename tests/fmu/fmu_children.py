@@ -276,7 +276,7 @@ def hostile_sequence(fmu_path: str, sequence: str) -> dict:
             elif sequence == "printf_directives":
                 call("setString of a Real with printf directives", fmu.setString, [vr[inputs[0]]],
                      ["%s%s%s%s%n%n%n"])
-                call("getInteger of an unknown reference", fmu.getInteger, [987654])
+                call("getInteger of an unknown reference", fmu.getInteger, [UNKNOWN_VR])
             elif sequence == "garbage_states":
                 for k, junk in enumerate([b"", b"garbage", b"{\"format\": 1}", b"\xff\xfe\x00", b"[1, 2, 3]"]):
                     state = call(f"deSerializeFMUstate #{k + 1}", fmu.deSerializeFMUstate, junk)

@@ -45,14 +45,6 @@ def run_in_child(func, *args, timeout: float = 120.0, **kwargs):
     exception in the child is re-raised here as AssertionError.  (A crash at exit is a
     crash of the host: pythonfmu 0.7.0's double release at exit, see README, FMUs, is
     prevented inside the slave, so no such crash is excused.)"""
-    value, crashed = _run_once(func, args, kwargs, timeout)
-    if crashed is not None:
-        pytest.fail(crashed + f" ({getattr(func, '__name__', func)})")
-    return value
-
-
-def _run_once(func, args, kwargs, timeout):
-    """(result, None) or (result, message) for a child that crashed after reporting."""
     import queue as queue_module
     import time
 
@@ -81,8 +73,9 @@ def _run_once(func, args, kwargs, timeout):
     if status == "error":
         raise AssertionError(f"exception in child process: {value}")
     if proc.exitcode != 0:
-        return value, f"child process crashed after reporting: exit code {proc.exitcode}"
-    return value, None
+        pytest.fail(f"child process crashed after reporting: exit code {proc.exitcode} "
+                    f"({getattr(func, '__name__', func)})")
+    return value
 
 
 def assert_fmutool_check_passes(fmu_path: str) -> None:

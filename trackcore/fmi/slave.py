@@ -141,7 +141,7 @@ class TrackSlave(Fmi2Slave):
         """Queue ``msg`` for the host's logger with every '%' doubled: the FMI 2 logger
         takes a printf format (a value such as '%s' in a message crashed a host that
         formats it)."""
-        super().log(str(msg).replace("%", "%%"), status, category)
+        super().log(_printf_literal(str(msg)), status, category)
 
     def __init_subclass__(cls, **kwargs):
         """Work around a reference-count bug of pythonfmu 0.6.x-0.7.0's binary.
@@ -483,9 +483,9 @@ class TrackSlave(Fmi2Slave):
             self._initialise()
         except Exception as exc:
             _survive_fatal(self)
-            # pythonfmu logs this text as the logger's printf format: '%' doubled as in log()
-            text = f"{self.instance_name}: initialisation failed: {type(exc).__name__}: {exc}"
-            raise RuntimeError(text.replace("%", "%%")) from None
+            # pythonfmu logs this text as the logger's printf format
+            raise RuntimeError(_printf_literal(f"{self.instance_name}: initialisation failed: "
+                                               f"{type(exc).__name__}: {exc}")) from None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance by ``step_size``; False (fmi2Discard, state unchanged, logged) for a
@@ -614,6 +614,11 @@ def _survive_fatal(slave) -> None:
     incref.restype = None
     for obj in (slave, type(slave), slave.log_queue):
         incref(obj)
+
+
+def _printf_literal(text: str) -> str:
+    """``text`` as a printf format that prints it as written ('%' doubled)."""
+    return text.replace("%", "%%")
 
 
 def _release_interpreter_state_before_exit(fmu_folder: Path) -> None:
