@@ -69,6 +69,15 @@ def test_fit_recovers_a_known_passive_network(n_ports, iterations):
 
 
 @pytest.fixture(scope="module")
+def shipped_network_files():
+    import glob
+    import os
+    files = sorted(glob.glob(os.path.join(en.SHIPPED_FITS, "*.npz")))
+    assert files
+    return files
+
+
+@pytest.fixture(scope="module")
 def small_fit_data():
     """Fit data of a 3-sleeper IIE Model 2 (n = 4) on every third fit frequency."""
     from trackcore.models.rail import RailMesh
@@ -103,15 +112,43 @@ def test_minimax_rounds_lower_the_largest_receptance_error(small_fit_data):
 @pytest.mark.slow
 def test_slowest_rate_bounds_every_branch_relaxation(small_fit_data):
     """With ``slowest_rate`` = 5000 rad/s every branch's (k + g)/(c + d) is within 1 % of
-    it or above (a penalty, so not exactly); without it the same fit has a slower branch
-    (2127 rad/s measured), so the bound is active."""
+    it or above (a penalty, so not exactly), and every branch's decay with its port held
+    (the roots, computed apart) within 20 % of its bound or above (0.89 of it measured at
+    worst); without it the same fit has a slower branch (2127 rad/s measured) and one
+    decaying at 0.013 of the bound, so both bounds are active."""
     rate = 5000.0
     net = _fit_small(small_fit_data, slowest_rate=rate)
     rates = (net.coupling_stiffness + net.ground_stiffness) / (net.coupling_damping + net.ground_damping)
     assert rates.min() > 0.99 * rate
+    assert np.all(_held_port_decay(net) > 0.8 * rate * _decay_allowance(net, rate))
     free = _fit_small(small_fit_data)
     free_rates = (free.coupling_stiffness + free.ground_stiffness) / (free.coupling_damping + free.ground_damping)
     assert free_rates.min() < 0.99 * rate
+    assert np.any(_held_port_decay(free) < 0.1 * rate * _decay_allowance(free, rate))
+
+
+def _held_port_decay(net):
+    """Each branch's slowest decay rate [1/s] with its port held: the smallest -Re of
+    the roots of m s^2 + (c + d) s + k + g (numpy's polynomial roots)."""
+    return np.array([-np.roots([m, c + d, k + g]).real.max() for k, c, m, g, d in zip(
+        net.coupling_stiffness, net.coupling_damping, net.mass, net.ground_stiffness, net.ground_damping)])
+
+
+def _decay_allowance(net, band_low):
+    """min(1, (band_low / omega_j)^2), omega_j = sqrt((k + g)/m): the decay bound's
+    relaxation for a branch resonating above the fitted band's lower edge ``band_low``."""
+    omega = np.sqrt((net.coupling_stiffness + net.ground_stiffness) / net.mass)
+    return np.minimum(1.0, (band_low / omega) ** 2)
+
+
+def test_shipped_networks_decay_when_held(shipped_network_files):
+    """Every branch of every shipped network decays, port held, at least at
+    SLOWEST_RATE x min(1, (2 pi 5 Hz / omega_j)^2) [1/s] (to 1 %): no nearly free slow
+    mode below the fitted band, which the frequency-domain fit cannot see."""
+    band_low = 2 * np.pi * en.FIT_BAND[0]
+    for path in shipped_network_files:
+        net = en.load_network(path)
+        assert np.all(_held_port_decay(net) > 0.99 * en.SLOWEST_RATE * _decay_allowance(net, band_low)), path
 
 
 def test_saved_network_loads_identically(tmp_path):
@@ -143,6 +180,52 @@ def test_mirrored_network_is_the_left_end():
     assert np.allclose(net.mirrored((1, -1)).dynamic_stiffness(w), p @ net.dynamic_stiffness(w) @ p)
 
 
+def test_networks_on_rail_combinations_side_by_side():
+    """joined(network.through(P_i)) on four end dofs (two rails): Z = sum_i P_i Z_i P_i^T
+    (each network's closed form), and equal to the Schur complement of the joined
+    network's own M, C, K; passive."""
+    a, b = known_network(), known_network()
+    b = en.EndNetwork(b.directions[::-1], 2 * b.coupling_stiffness, b.coupling_damping, 0.5 * b.mass,
+                      b.ground_stiffness, b.ground_damping, b.port_stiffness, b.port_damping, b.port_mass)
+    sym, anti = en.rail_ports(np.sqrt([0.5, 0.5])), en.rail_ports((np.sqrt(0.5), -np.sqrt(0.5)))
+    both = en.joined([a.through(sym), b.through(anti)])
+    w = 2 * np.pi * np.geomspace(5, 3000, 40)
+    ref = sym @ a.dynamic_stiffness(w) @ sym.T + anti @ b.dynamic_stiffness(w) @ anti.T
+    scale = np.abs(ref).max(axis=(1, 2))[:, None, None]
+    assert both.n_ports == 4 and both.n_internal == a.n_internal + b.n_internal
+    assert np.max(np.abs(both.dynamic_stiffness(w) - ref) / scale) < 1e-12
+    assert np.max(np.abs(condensed(both, w) - ref) / scale) < 1e-10
+    assert en.passivity_margin(both, w) > -1e-12
+
+
+@pytest.mark.parametrize("model", ["fe3d_rigid_sleeper", "fe3d_flexible_sleeper"])
+def test_two_rail_fit_data_splits_into_symmetric_and_antisymmetric(model):
+    """Models 3-4 with their exact ends (5 sleepers, n = 4): the right end stiffness has
+    no symmetric-antisymmetric coupling (rebuilt from its two 2x2 blocks to 1e-12), and
+    the receptance with the exact ends that model_fit_data computes in each rail
+    combination equals the model's own (SecondOrderSystem.receptance with its boundary
+    term) under equal or opposite loads, to 1e-10."""
+    from trackcore.models.fe3d import RAIL_COMBINATIONS
+    from trackcore.models.rail import RailMesh
+
+    p = TrackParameters()
+    opts = dict(n_sleepers=5, elements_per_span=4, ends="semi_infinite")
+    exact = registry.build_system(model, p, **opts)
+    n_one = RailMesh.from_options(p, **opts).n_dofs
+    node = exact.info["load_node"]
+    z = exact.boundary[0].at(2 * np.pi * 300.0)[4:, 4:]
+    ports = [en.rail_ports(c) for _, c in RAIL_COMBINATIONS]
+    rebuilt = sum(q @ q.T @ z @ q @ q.T for q in ports)
+    assert np.abs(rebuilt - z).max() < 1e-12 * np.abs(z).max()
+    pick = slice(None, None, 40)
+    h = exact.receptance(en.fit_frequencies()[pick])
+    own = {"symmetric": 0.5 * h.sum(axis=(1, 2)), "antisymmetric": 0.5 * (h[:, 0, 0] - h[:, 0, 1] - h[:, 1, 0] + h[:, 1, 1])}
+    for name, combination in RAIL_COMBINATIONS:
+        _, _, sens, _ = en.model_fit_data(exact, [[2 * node, n_one + 2 * node]], exact.boundary[0].dofs, combination)
+        fitted = sens[0][1][pick]
+        assert np.abs(fitted - own[name]).max() < 1e-10 * np.abs(own[name]).max(), name
+
+
 def test_refusals():
     """Negative elements, a zero mass, bad fit inputs and the 3D/ballast models are refused."""
     net = known_network()
@@ -164,9 +247,12 @@ def test_refusals():
         en.fit_end_network(w, condensed(net, w), slowest_rate=-1.0)
     with pytest.raises(ParameterError, match="z_target"):
         en.fit_end_network(w, np.ones((20, 3, 3)))
-    for model in ("fe3d_rigid_sleeper", "fe3d_ballast"):
-        with pytest.raises(ParameterError, match="semi_infinite_network|not available"):
-            registry.build_system(model, TrackParameters(), n_sleepers=5, ends="semi_infinite_network")
+    with pytest.raises(ParameterError, match="not available"):
+        registry.build_system("fe3d_ballast", TrackParameters(), n_sleepers=5, ends="semi_infinite_network")
+    with pytest.raises(ParameterError, match="orthonormal"):
+        net.through(np.ones((4, 2)))
+    with pytest.raises(ParameterError, match="rail_combination"):
+        en.rail_ports((1.0, 1.0))
 
 
 def test_unfitted_margin_detects_an_active_end():

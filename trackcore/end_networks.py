@@ -40,8 +40,8 @@ from .parameters import NumericalError, ParameterError
 from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
-__all__ = ["EndNetwork", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
-           "fit_frequencies", "model_fit_data", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
+__all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
+           "fit_frequencies", "model_fit_data", "rail_ports", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
            "save_network", "load_network"]
 
@@ -74,7 +74,7 @@ BAND_STAGE = (10, 400)
 SLOWEST_RATE = 2 * np.pi
 FASTEST_RATE = 2 * np.pi * 3e4
 #: Version of the fit; part of the cache key (bump it when the fit changes).
-FIT_VERSION = "end-network-3"
+FIT_VERSION = "end-network-4"
 #: Networks fitted for the Table 1 parameters, shipped with the package (same file names
 #: as the cache: the fit's key).
 SHIPPED_FITS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "end_network_fits")
@@ -178,12 +178,34 @@ class EndNetwork:
                           self.ground_stiffness, self.ground_damping, d[:, None] * self.port_stiffness * d,
                           d[:, None] * self.port_damping * d, d[:, None] * self.port_mass * d, dict(self.info))
 
+    def through(self, ports) -> "EndNetwork":
+        """The same network on end dofs u whose combinations ``ports`` [-] (n_u x k,
+        orthonormal columns) are its own end dofs, q = ports^T u (e.g. the symmetric
+        combination of two rails' w, theta)."""
+        p = np.asarray(ports, dtype=float)
+        if p.ndim != 2 or p.shape[1] != self.n_ports or not np.allclose(p.T @ p, np.eye(self.n_ports), atol=1e-12):
+            raise ParameterError(f"ports must be n x {self.n_ports} with orthonormal columns, got shape {p.shape}")
+        return EndNetwork(self.directions @ p.T, self.coupling_stiffness, self.coupling_damping, self.mass,
+                          self.ground_stiffness, self.ground_damping, p @ self.port_stiffness @ p.T,
+                          p @ self.port_damping @ p.T, p @ self.port_mass @ p.T, dict(self.info))
+
     def to_arrays(self) -> dict:
         """The network as named arrays (SI), for caching."""
         return dict(directions=self.directions, coupling_stiffness=self.coupling_stiffness,
                     coupling_damping=self.coupling_damping, mass=self.mass, ground_stiffness=self.ground_stiffness,
                     ground_damping=self.ground_damping, port_stiffness=self.port_stiffness,
                     port_damping=self.port_damping, port_mass=self.port_mass)
+
+
+def joined(networks) -> EndNetwork:
+    """One network of all the branches and the summed port matrices of ``networks`` (on
+    the same end dofs): they act side by side."""
+    nets = list(networks)
+    cat = {name: np.concatenate([getattr(n, name) for n in nets]) for name in (
+        "coupling_stiffness", "coupling_damping", "mass", "ground_stiffness", "ground_damping")}
+    ports = {name: sum(getattr(n, name) for n in nets) for name in ("port_stiffness", "port_damping", "port_mass")}
+    return EndNetwork(np.vstack([n.directions for n in nets]), **cat, **ports,
+                      info=dict(parts=[dict(n.info) for n in nets]))
 
 
 def passivity_margin(network: EndNetwork, omega) -> float:
@@ -331,7 +353,7 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     lo[off], hi[off] = -np.inf, np.inf
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     nb = len(branches)
-    slow = _BranchRates(units, slowest_rate, FASTEST_RATE if slowest_rate > 0 else 0.0, w_ref)
+    slow = _BranchRates(units, slowest_rate, FASTEST_RATE if slowest_rate > 0 else 0.0, w_ref, w.min())
 
     def residual(v):
         return np.concatenate([objective.residual(_model(v, nb, k, z_ref, w_ref, s)[0]), slow.residual(v)])
@@ -521,40 +543,52 @@ class _Objective:
 
 
 class _BranchRates:
-    """Penalty rows keeping each branch's relaxation rates within [``slowest``, ``fastest``]
-    [rad/s]: the slow root (k_j + g_j)/(c_j + d_j) and the fast root (c_j + d_j)/m_j of an
-    overdamped m_j s^2 + (c_j + d_j) s + k_j + g_j (a stiff pair of roots is lost to
-    round-off in the state space).  Rows PENALTY x max(0, ln(bound violation)) in the
-    fit's log parameters; ``slowest`` = 0 switches both off."""
+    """Penalty rows keeping each branch's mass dof (port held) from being too slow or too
+    stiff, in [``slowest``, ``fastest``] [rad/s]: the slow root (k_j + g_j)/(c_j + d_j) and
+    the fast root (c_j + d_j)/m_j of an overdamped m_j s^2 + (c_j + d_j) s + k_j + g_j (a
+    stiff pair of roots is lost to round-off in the state space), and the decay rate
+    (c_j + d_j)/(2 m_j) of an underdamped one whose natural frequency omega_j is below
+    ``band_low`` [rad/s], where the fit does not see it; that bound relaxes as
+    (band_low / omega_j)^2 above it, where the track the fit does see damps the branch.
+    Rows PENALTY x max(0, ln(bound violation)) in the fit's log parameters; ``slowest`` = 0
+    switches them off."""
 
     PENALTY = 1.0
 
-    def __init__(self, units, slowest, fastest, w_ref):
+    def __init__(self, units, slowest, fastest, w_ref, band_low=0.0):
         starts = np.flatnonzero(units == 0)[::2] if slowest > 0 else np.zeros(0, int)   # log k_j per branch
         self.idx = np.stack([starts, starts + 1, starts + 2, starts + 3, starts + 4], 1)  # k, c, m, g, d
         self.log_slow, self.log_fast = (np.log(r / w_ref) if r > 0 else 0.0 for r in (slowest, fastest))
+        self.log_band = np.log(max(band_low, slowest) / w_ref) if slowest > 0 else 0.0
         self.n_x = units.size
 
     def _parts(self, x):
         ka, ca, m, kg, cg = (np.exp(x[self.idx[:, i]]) for i in range(5))
         slow = self.log_slow - np.log(ka + kg) + np.log(ca + cg)      # > 0: too slow
         fast = np.log(ca + cg) - np.log(m) - self.log_fast            # > 0: too fast
-        return slow, fast, ka, ca, m, kg, cg
+        above = 0.5 * (np.log(ka + kg) - np.log(m)) - self.log_band   # ln(omega_j / band_low)
+        decay = self.log_slow + np.log(2.0) - fast - self.log_fast - 2.0 * np.maximum(0.0, above)   # > 0: too slow
+        return slow, fast, decay, above, ka, ca, m, kg, cg
 
     def residual(self, x):
-        slow, fast = self._parts(x)[:2]
-        return self.PENALTY * np.concatenate([np.maximum(0.0, slow), np.maximum(0.0, fast)])
+        slow, fast, decay = self._parts(x)[:3]
+        return self.PENALTY * np.concatenate([np.maximum(0.0, slow), np.maximum(0.0, fast), np.maximum(0.0, decay)])
 
     def jacobian(self, x):
-        slow, fast, ka, ca, m, kg, cg = self._parts(x)
+        slow, fast, decay, above, ka, ca, m, kg, cg = self._parts(x)
         nb = slow.size
-        jac = np.zeros((2 * nb, self.n_x))
+        jac = np.zeros((3 * nb, self.n_x))
         rows = np.arange(nb)
+        k_share = (ka / (ka + kg), kg / (ka + kg))
         c_share = (ca / (ca + cg), cg / (ca + cg))
-        for col, d in zip(self.idx[:, [0, 1, 3, 4]].T, (-ka / (ka + kg), c_share[0], -kg / (ka + kg), c_share[1])):
+        for col, d in zip(self.idx[:, [0, 1, 3, 4]].T, (-k_share[0], c_share[0], -k_share[1], c_share[1])):
             jac[rows, col] = self.PENALTY * d * (slow > 0)
         for col, d in zip(self.idx[:, [1, 4, 2]].T, (c_share[0], c_share[1], -np.ones(nb))):
             jac[nb + rows, col] = self.PENALTY * d * (fast > 0)
+        a = (above > 0).astype(float)                                 # d decay: -d fast - 2 d above
+        for col, d in zip(self.idx[:, [1, 4, 2, 0, 3]].T, (-c_share[0], -c_share[1], 1.0 + a, -a * k_share[0],
+                                                         -a * k_share[1])):
+            jac[2 * nb + rows, col] = self.PENALTY * d * (decay > 0)
         return jac
 
 
@@ -678,32 +712,57 @@ def fit_frequencies() -> np.ndarray:
     return np.unique(np.concatenate([np.geomspace(*FIT_BAND, 240), np.arange(*PINNED_PINNED_BAND, 2.0)]))
 
 
-def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs):
+def rail_ports(rail_combination) -> np.ndarray:
+    """(2 n_rails x 2) port map of a combination c of the rails (unit norm): the fitted
+    network's (w, theta) are sum_r c_r (w_r, theta_r) of the end dofs (w_1, theta_1, w_2,
+    theta_2, ...)."""
+    c = np.atleast_1d(np.asarray(rail_combination, dtype=float))
+    if c.ndim != 1 or not np.all(np.isfinite(c)) or abs(np.linalg.norm(c) - 1.0) > 1e-12:
+        raise ParameterError(f"rail_combination must be a unit vector over the rails, got {rail_combination!r}")
+    return np.kron(c[:, None], np.eye(2))
+
+
+def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combination=(1.0,)):
     """What a model's end-network fit needs, on :func:`fit_frequencies`: (omega [rad/s],
     the right end's exact Z (n_omega, 2, 2), the sensitivities (per load: end-dof
     responses, left mirrored, and receptance of the model with the exact ends), the
-    compliance of the model without its ends at (end dofs, load dofs))."""
+    compliance of the model without its ends at (end dofs, load dofs)).  Several rails
+    (``end_dofs``: w, theta of each rail's first node, then of each rail's last):
+    everything in the ``rail_combination`` c of the rails (unit norm; e.g. (1, 1)/sqrt 2,
+    the symmetric motion of two identical rails, exact when the model keeps it apart from
+    the others), ``load_dofs`` (n_loads, n_rails) the load dofs on each rail, each load
+    sum_r c_r at them."""
     f = fit_frequencies()
     w = 2 * np.pi * f
     term = system.boundary[0]
-    dofs = np.concatenate([np.asarray(end_dofs), np.asarray(load_dofs)])
-    n_c = len(load_dofs)
-    unit = np.zeros((system.n_dofs, dofs.size), dtype=complex)
-    unit[dofs, np.arange(dofs.size)] = 1.0
+    ports = rail_ports(rail_combination)
+    nr = ports.shape[0] // 2
+    end_dofs = np.asarray(end_dofs, dtype=int)
+    loads = np.asarray(load_dofs, dtype=int).reshape(-1, nr)
+    n_c = loads.shape[0]
+    if end_dofs.size != 4 * nr:
+        raise ParameterError(f"end_dofs must be 4 per rail ({4 * nr}), got {end_dofs.size}")
+    both = np.zeros((4 * nr, 4))                           # (left, right) end dofs -> the fit's 4
+    both[:2 * nr, :2], both[2 * nr:, 2:] = ports, ports
+    combos = np.zeros((system.n_dofs, 4 + n_c))            # the fit's end and load coordinates
+    combos[end_dofs, :4] = both
+    for i in range(n_c):
+        combos[loads[i], 4 + i] = ports[::2, 0]
     z_right = np.empty((w.size, 2, 2), dtype=complex)
-    compliance = np.empty((w.size, dofs.size, dofs.size), dtype=complex)
+    compliance = np.empty((w.size, 4 + n_c, 4 + n_c), dtype=complex)
+    z_ends = np.empty((w.size, 4, 4), dtype=complex)
     kh = system.hysteretic_stiffness
     for i, wi in enumerate(w):
-        zb = term.at(wi)
-        z_right[i] = zb[2:, 2:]
+        zb = both.T @ term.at(wi) @ both
+        z_ends[i], z_right[i] = zb, zb[2:, 2:]
         a = system.stiffness - wi**2 * system.mass + 1j * wi * system.damping
         if kh is not None:
             a = a + 1j * kh
-        compliance[i] = spla.splu(sp.csc_matrix(a)).solve(unit)[dofs]   # the model without its ends
+        compliance[i] = combos.T @ spla.splu(sp.csc_matrix(a)).solve(combos.astype(complex))   # without its ends
     # the model with the exact ends: its receptances and end responses (left end mirrored)
     cond = np.linalg.inv(compliance)
-    cond[:, :4, :4] += np.array([term.at(wi) for wi in w])
-    rhs = np.zeros((w.size, dofs.size, n_c), dtype=complex)
+    cond[:, :4, :4] += z_ends
+    rhs = np.zeros((w.size, 4 + n_c, n_c), dtype=complex)
     rhs[:, 4 + np.arange(n_c), np.arange(n_c)] = 1.0
     y = np.linalg.solve(cond, rhs)
     mirror = np.array([1.0, -1.0])
@@ -738,11 +797,14 @@ def with_band_branches(net: EndNetwork, z_ww_scale: float, port_scale: float) ->
 
 @single_blas_thread
 def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
-                          key: dict | None = None, max_dofs: int = NETWORK_DOFS) -> EndNetwork:
+                          key: dict | None = None, max_dofs: int = NETWORK_DOFS,
+                          rail_combination=(1.0,)) -> EndNetwork:
     """The end network (right end; mirror theta for the left) of a model built with its
     exact semi-infinite ends: ``system`` carries them as its one boundary term on
-    ``end_dofs`` = (w, theta of the first node, w, theta of the last) and the fit weights
-    the receptance error at each of ``load_dofs`` (unit loads).  ``port_scale`` [m]: L_s.
+    ``end_dofs`` = (w, theta of the first node, w, theta of the last; per rail, see
+    :func:`model_fit_data`) and the fit weights the receptance error at each of
+    ``load_dofs`` (unit loads).  Several rails: the network of their
+    ``rail_combination`` (its ports: :func:`rail_ports`).  ``port_scale`` [m]: L_s.
     Per ``key`` (JSON-able: what determines the fit) taken from this process, the shipped
     networks (:data:`SHIPPED_FITS`) or the disk cache (``$TRACKCORE_CACHE`` or
     ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached."""
@@ -761,7 +823,7 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
                 net.info["cache"] = origin
                 _FITTED[name] = net
                 return net
-    w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs)
+    w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs, rail_combination)
     common = dict(port_scale=port_scale, sensitivities=sens, impedance_weight=IMPEDANCE_WEIGHT,
                   compliance=compliance, slowest_rate=SLOWEST_RATE)
     t0 = time.perf_counter()

@@ -29,7 +29,7 @@ from fmpy.validation import validate_fmu
 from . import identification as ident
 from . import registry
 from .fmu_host import simulate_fmu_held_input
-from .parameters import TrackParameters
+from .parameters import ParameterError, TrackParameters
 from .studies.common import PINNED_PINNED_BAND_HZ, new_figure, save_figure
 
 __all__ = ["BuiltFmu", "check", "identify", "report", "fmutool_executable", "is_wheel_on_track",
@@ -101,18 +101,23 @@ def _compute_references(model: str, options: dict, frequencies):
 
 def identify(fmu_path: Path, *, model: str | None = None, step_size: float = 2e-5, f_min: float = 20.0,
              f_max: float = 2000.0, frequency_resolution: float = 5.0, transient_periods: int = 4,
-             start_values: dict | None = None, logger=None) -> dict:
+             start_values: dict | None = None, logger=None, load_case: str | None = None) -> dict:
     """Identify an FMU's driving-point receptance through fmpy with a periodic multisine
     (see :mod:`trackcore.identification`): the multisine drives the FMU's inputs with
-    the weights of the registry model's default load case (one input: weight 1) and
-    the first output (the displacement under the first load) is analysed.  Returns
-    frequencies [Hz], receptance [m/N], periodicity error, run time [s], steps."""
+    the weights of the registry model's ``load_case`` (default: its first; one input:
+    weight 1) and the first output (the displacement under the first load) is analysed.
+    Returns frequencies [Hz], receptance [m/N], periodicity error, run time [s], steps."""
     md = read_model_description(str(fmu_path))
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
     output = next(v.name for v in md.modelVariables if v.causality == "output")
     weights = (1.0,) * len(inputs)
     if model is not None:
-        weights = next(iter(registry.get_model(model).load_cases.values()))
+        cases = registry.get_model(model).load_cases
+        if load_case is not None and load_case not in cases:
+            raise ParameterError(f"unknown load case {load_case!r} for model {model}; known: {', '.join(cases)}")
+        weights = cases[load_case] if load_case is not None else next(iter(cases.values()))
+    elif load_case is not None:
+        raise ParameterError("load_case needs the registry model (model=...)")
     ms = ident.design_multisine(f_min, f_max, step_size, frequency_resolution=frequency_resolution)
     signal = ms.signal(transient_periods + 2)
     force = np.outer(signal, weights)

@@ -26,6 +26,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
+from ..end_networks import MAX_NETWORK_DOFS, append_networks, fit_model_end_network, joined, rail_ports
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -46,8 +47,14 @@ __all__ = [
     "build_flexible_sleeper",
     "INPUT_NAMES",
     "OUTPUT_NAMES",
+    "RAIL_COMBINATIONS",
     "dof_count",
 ]
+
+#: The rail combinations (unit vectors over the left and right rail) of the two end networks
+#: of Models 3-4 (ends='semi_infinite_network'): two identical rails on symmetric sleepers
+#: keep the symmetric and the antisymmetric motion apart, so each has its own 2-port network.
+RAIL_COMBINATIONS = (("symmetric", (np.sqrt(0.5), np.sqrt(0.5))), ("antisymmetric", (np.sqrt(0.5), -np.sqrt(0.5))))
 
 INPUT_NAMES = ("wheel_force_left", "wheel_force_right")
 OUTPUT_NAMES = ("rail_displacement_left", "rail_displacement_right")
@@ -250,8 +257,7 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
     if mesh.ends == "semi_infinite_network":
-        raise ParameterError("ends='semi_infinite_network' is fitted for Model 2 (one rail) only; for Models 3-4 "
-                             "use ends='semi_infinite' (frequency domain), 'absorbing' or 'free'")
+        return _with_end_networks(params, sleeper, model, extra_info, rail_options)
     n_sleepers, n_one = mesh.n_sleepers, mesh.n_dofs     # dofs of one rail
     k_rail, kh_rail, m_rail = mesh.matrices(p)
     nl = sleeper.n_local
@@ -308,6 +314,47 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
                                                                            n_one + mesh.interior_dofs]))
 
 
+def _end_fit_inputs(params: TrackParameters, sleeper: SleeperMatrices, model: str, extra_info, rail_options):
+    """(the model with its exact ends, load dofs (n_loads, 2 rails), end dofs, fit key)
+    of its end-network fits."""
+    exact = _build(params, sleeper, model, extra_info=extra_info, **dict(rail_options, ends="semi_infinite"))
+    mesh = RailMesh.from_options(params, **dict(rail_options, ends="semi_infinite"))
+    mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
+    nodes = [mid] + ([mid + mesh.elements_per_span // 2] if mesh.elements_per_span % 2 == 0 else [])
+    loads = [[2 * node, mesh.n_dofs + 2 * node] for node in nodes]
+    key = dict(model=model, params=params.resolved(), n_sleepers=mesh.n_sleepers,
+               elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads,
+               sleeper=dict(extra_info or {}))
+    return exact, loads, np.asarray(exact.boundary[0].dofs), key
+
+
+def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model: str, extra_info, rail_options):
+    """Model 3 or 4 with a fitted passive network at each end (the left one mirrored,
+    theta reversed): one network for the symmetric and one for the antisymmetric motion
+    of the two rails (:data:`RAIL_COMBINATIONS`), each fitted to the semi-infinite FE
+    track of the same model, weighted by the receptance error at the sleeper and
+    mid-span load nodes under loads of that symmetry."""
+    exact, loads, end_dofs, key = _end_fit_inputs(params, sleeper, model, extra_info, rail_options)
+    parts, facts = [], {}
+    for name, combination in RAIL_COMBINATIONS:
+        net = fit_model_end_network(exact, loads, end_dofs, port_scale=params.sleeper_spacing,
+                                    key=dict(key, rail_combination=name), rail_combination=combination)
+        parts.append(net.through(rail_ports(combination)))
+        facts[name] = {k: v for k, v in net.info.items() if isinstance(v, (int, float, str))}
+    right = joined(parts)
+    mass, damping, stiffness, extra = append_networks(
+        exact.mass, exact.damping, exact.stiffness,
+        [(right.mirrored(np.tile([1.0, -1.0], 2)), end_dofs[:4]), (right, end_dofs[4:])])
+    b = np.vstack([exact.input_matrix, np.zeros((extra, exact.input_matrix.shape[1]))])
+    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, end_network_key=key,
+                end_networks=facts)
+    return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
+                             hysteretic_stiffness=sp.block_diag([exact.hysteretic_stiffness,
+                                                                 sp.csr_matrix((extra, extra))]).tocsr(),
+                             input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
+                             info=info)
+
+
 def build_rigid_sleeper(params: TrackParameters, **options) -> SecondOrderSystem:
     """Second-order system of Model 3 (both rails, rigid sleepers).  Inputs: wheel
     forces on the left and right rail [N]; outputs: the rail displacements under them
@@ -324,10 +371,11 @@ def dof_count(params: TrackParameters, *, flexible: bool, sleeper_element_length
     n_sleepers = int(rail_options.get("n_sleepers", 67))
     n_one = RailMesh.dof_count(n_sleepers, rail_options.get("elements_per_span", 8),
                                rail_options.get("rail_element", RAIL_OPTIONS["rail_element"].default))
+    extra = 4 * MAX_NETWORK_DOFS if rail_options.get("ends") == "semi_infinite_network" else 0   # 2 per end
     if flexible:
         n_s = sleeper_node_positions(params, sleeper_element_length).size
-        return 2 * n_one + 2 * n_s * n_sleepers, 30.0
-    return 2 * n_one + 2 * n_sleepers, 30.0
+        return 2 * n_one + 2 * n_s * n_sleepers + extra, 30.0
+    return 2 * n_one + 2 * n_sleepers + extra, 30.0
 
 
 def build_flexible_sleeper(params: TrackParameters, *, sleeper_element_length: float = 0.2,
