@@ -1,5 +1,9 @@
-"""Short Model 2 with fitted passive end networks (ends="semi_infinite_network") against the
-exact discrete analytical receptance: frequency domain, reduced state space, native FMU.
+"""Short Models 2-4 with fitted passive end networks (ends="semi_infinite_network") against the
+infinite track: frequency domain, reduced state space, native FMU.
+
+Model 2 against the exact discrete analytical receptance; Models 3-4 (``--model``) against
+the infinite FE track of the same model (ends="semi_infinite", the exact Floquet ends),
+under equal wheel loads and under a left-rail load (driving point).
 
 Prints the largest magnitude error |(|H| - |H_an|)| / |H_an| on the paper's 400 log points
 10 Hz - 2 kHz outside and inside 890-1030 Hz, for the full model (frequency response of
@@ -8,7 +12,7 @@ M, C, K with the networks), its reduced state space (what the FMUs step) and, wi
 h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
 size and the fit time (first build: the fit; then the cache), with the load average.
 
-Run:  python benchmarks/end_networks.py [--sleepers 9] [--elements 8] [--railpad-stiffness K] [--fmu] [--ship]
+Run:  python benchmarks/end_networks.py [--model fe2d] [--sleepers 9] [--elements 8] [--railpad-stiffness K] [--fmu] [--ship]
 
 ``--railpad-stiffness`` [N/m] (Table 1: 195e6) measures a refit: with other parameters the
 network is fitted on the first build (minutes; set ``TRACKCORE_CACHE`` to an empty folder
@@ -46,69 +50,109 @@ def errors(f, h, ref):
     return f"{100 * e[i_out]:.2f} ({f[i_out]:.0f} Hz)", f"{100 * e[i_in]:.2f} ({f[i_in]:.0f} Hz)"
 
 
+def _references(model, p, f, opts):
+    """(label, load case, position, reference receptance) per row: Model 2 against the
+    exact discrete analytical receptance; Models 3-4 against the infinite FE track of the
+    same model (ends="semi_infinite": the exact Floquet ends, frequency domain), equal
+    and left-rail-only wheel loads."""
+    if model == "fe2d":
+        return [(pos, None, pos, analytical.discrete_receptance(p, f, pos)) for pos in ("sleeper", "midspan")]
+    exact = dict(opts, ends="semi_infinite")
+    return [(f"{case} loads, {pos}", case, pos,
+             registry.receptance(model, p, f, load_case=case, load_position=pos, **exact))
+            for case in ("symmetric", "left") for pos in ("sleeper", "midspan")]
+
+
+def _networks(system):
+    """[(name, the build's network facts)]: Model 2's one network, Models 3-4's two."""
+    if "end_networks" in system.info:
+        return list(system.info["end_networks"].items())
+    return [("", system.info["end_network"])]
+
+
+def _ship(system, model):
+    """Copy the networks this build fitted into the package's shipped fits."""
+    key = system.info["end_network_key"]
+    for name, facts in _networks(system):
+        fitted = end_networks.load_network(os.path.join(cache_directory(), facts["file_name"]))
+        fitted.info["provenance"] = f"fit_model_end_network (FIT_VERSION {end_networks.FIT_VERSION})"
+        file = end_networks.fit_file_name(dict(key, rail_combination=name) if name else key, shipped=True)
+        end_networks.save_network(fitted, os.path.join(end_networks.SHIPPED_FITS, file))
+        print(f"shipped {model} {name} network as {file}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="fe2d", choices=("fe2d", "fe3d_rigid_sleeper", "fe3d_flexible_sleeper"))
     ap.add_argument("--sleepers", type=int, default=9)
     ap.add_argument("--elements", type=int, default=8)
     ap.add_argument("--railpad-stiffness", type=float, default=None, metavar="K",
                     help="railpad stiffness k_p [N/m] (default: Table 1's)")
     ap.add_argument("--fmu", action="store_true", help="also export and identify a native FMU (minutes)")
     ap.add_argument("--ship", action="store_true",
-                    help="copy the fitted network into the package's shipped fits (maintainers, Table 1 parameters)")
+                    help="copy the fitted networks into the package's shipped fits (maintainers, Table 1 parameters)")
     args = ap.parse_args(argv)
     p = TrackParameters() if args.railpad_stiffness is None else \
         TrackParameters().replace(railpad_stiffness=args.railpad_stiffness)
     if args.ship and p != TrackParameters():
         ap.error("--ship is for the Table 1 parameters")
+    model = args.model
     opts = dict(n_sleepers=args.sleepers, elements_per_span=args.elements, ends="semi_infinite_network")
     f = log_frequencies()
     rows = []
     t0 = time.perf_counter()
-    system = registry.build_system("fe2d", p, **opts)
+    system = registry.build_system(model, p, **opts)
     t_build = time.perf_counter() - t0
-    net = system.info["end_network"]
     print(f"load average {os.getloadavg()[0]:.1f} (2 cores, shared)")
-    print(f"model: {args.sleepers} sleepers ({(args.sleepers - 1) * p.sleeper_spacing:.1f} m), {args.elements} "
-          f"elements per span; {system.n_dofs - system.info['n_network_dofs']} model dofs + "
-          f"{system.info['n_network_dofs']} network dofs ({net['n_internal']} per end); build {t_build:.1f} s "
-          f"(fit {net.get('fit_time_s', float('nan')):.1f} s, cache {net.get('cache')}); passivity margin "
-          f"{net['passivity_margin']:.2g}")
-    if args.ship:                                 # the network as fitted by this build, for this model's key
-        fitted = end_networks.load_network(os.path.join(cache_directory(), net["file_name"]))
-        fitted.info["provenance"] = f"fit_model_end_network (FIT_VERSION {end_networks.FIT_VERSION})"
-        name = end_networks.fit_file_name(system.info["end_network_key"], shipped=True)
-        end_networks.save_network(fitted, os.path.join(end_networks.SHIPPED_FITS, name))
-        print(f"shipped {name}")
-    for position in ("sleeper", "midspan"):
-        ref = analytical.discrete_receptance(p, f, position)
-        sys_ = system if position == "sleeper" else registry.build_system("fe2d", p, load_position=position, **opts)
-        rows.append((f"network ends, full model, load {position}", *errors(f, sys_.receptance(f)[:, 0, 0], ref)))
+    print(f"model {model}: {args.sleepers} sleepers ({(args.sleepers - 1) * p.sleeper_spacing:.1f} m), "
+          f"{args.elements} elements per span; {system.n_dofs - system.info['n_network_dofs']} model dofs + "
+          f"{system.info['n_network_dofs']} network dofs; build {t_build:.1f} s")
+    for name, net in _networks(system):
+        print(f"  {name or 'end'} network: {net['n_internal']} dofs per end, fit {net.get('fit_time_s', float('nan')):.1f} s "
+              f"(cache {net.get('cache')}), passivity margin {net['passivity_margin']:.2g}")
+    if args.ship:
+        _ship(system, model)
+    reference = "analytical discrete receptance" if model == "fe2d" else "infinite FE track (ends='semi_infinite')"
+    for label, case, position, ref in _references(model, p, f, opts):
+        sys_ = registry.build_system(model, p, load_position=position, **opts)
+        h = sys_.receptance(f)
+        h = h[:, 0, 0] if case in (None, "left") else h[:, 0].sum(axis=1)
+        rows.append((f"network ends, full model, {label}", *errors(f, h, ref)))
         t1 = time.perf_counter()
-        ss = registry.state_space("fe2d", p, load_position=position, **opts)
-        h_ss = ss.frequency_response(f)[:, 0, 0]
-        rows.append((f"network ends, reduced state space ({ss.n_states} states), load {position}",
-                     *errors(f, h_ss, ref)))
-        print(f"state space ({position}): {ss.n_states} states in {time.perf_counter() - t1:.1f} s")
+        ss = registry.state_space(model, p, load_position=position, **opts)
+        h_ss = ss.frequency_response(f)
+        h_ss = h_ss[:, 0, 0] if case in (None, "left") else h_ss[:, 0].sum(axis=1)
+        rows.append((f"network ends, reduced state space ({ss.n_states} states), {label}", *errors(f, h_ss, ref)))
+        print(f"state space ({label}): {ss.n_states} states in {time.perf_counter() - t1:.1f} s, slowest pole "
+              f"{ss.poles().real.max():.3g} 1/s")
     if args.fmu:
         from trackcore.export import export_model
         from trackcore.fmu_validation import identify
 
+        cases = [None] if model == "fe2d" else ["symmetric", "left"]
         with tempfile.TemporaryDirectory() as d:
             t1 = time.perf_counter()
-            path, _ = export_model("fe2d", p, opts, out=os.path.join(d, "FE2DShort.fmu"))
+            path, _ = export_model(model, p, opts, out=os.path.join(d, "Short.fmu"))
             t_export = time.perf_counter() - t1
-            t1 = time.perf_counter()
-            res = identify(path, model="fe2d", step_size=2e-5, frequency_resolution=5.0, transient_periods=12)
-            fi, hi = res["frequencies"], res["receptance"]
-            keep = (fi >= 20) & (fi <= 2000)
-            rows.append(("network ends, native FMU identified (20 Hz - 2 kHz)",
-                         *errors(fi[keep], hi[keep], analytical.discrete_receptance(p, fi[keep]))))
-            print(f"FMU: export {t_export:.1f} s, identification {time.perf_counter() - t1:.1f} s (12 transient "
-                  f"periods), periodicity error {res['periodicity_error']:.2g}")
-    print(f"slowest pole of the reduced model: {ss.poles().real.max():.3g} 1/s")
+            for case in cases:
+                t1 = time.perf_counter()
+                res = identify(path, model=model, step_size=2e-5, frequency_resolution=5.0, transient_periods=12,
+                               load_case=case)
+                fi, hi = res["frequencies"], res["receptance"]
+                keep = (fi >= 20) & (fi <= 2000)
+                if model == "fe2d":
+                    ref = analytical.discrete_receptance(p, fi[keep])
+                else:
+                    ref = registry.receptance(model, p, fi[keep], load_case=case, **dict(opts, ends="semi_infinite"))
+                rows.append((f"network ends, native FMU identified (20 Hz - 2 kHz){'' if case is None else ', ' + case}",
+                             *errors(fi[keep], hi[keep], ref)))
+                print(f"FMU ({case or 'wheel force'}): identification {time.perf_counter() - t1:.1f} s (12 transient "
+                      f"periods), periodicity error {res['periodicity_error']:.2g}")
+            print(f"FMU export {t_export:.1f} s")
     w = max(len(r[0]) for r in rows + EARLIER)
-    print(f"\n{'case':<{w}} | {'max error outside 890-1030 Hz %':>32} | {'inside %':>18}")
-    for label, out, inside in EARLIER + rows:
+    print(f"\nreference: {reference}")
+    print(f"{'case':<{w}} | {'max error outside 890-1030 Hz %':>32} | {'inside %':>18}")
+    for label, out, inside in (EARLIER if model == "fe2d" else []) + rows:
         print(f"{label:<{w}} | {out:>32} | {inside:>18}")
 
 

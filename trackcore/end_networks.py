@@ -304,7 +304,8 @@ def fit_end_network(omega, z_target, *, port_scale: float = 1.0, sensitivities=N
     receptance rows by their error (Lawson), towards the smallest largest error.
     ``slowest_rate`` [rad/s]: each branch's relaxation rate (k_j + g_j)/(c_j + d_j) is
     held above it, and (c_j + d_j)/m_j below :data:`FASTEST_RATE`, by a penalty (no
-    nearly free slow mode, no stiff pair of modes)."""
+    nearly free slow mode, no stiff pair of modes); so is an underdamped branch's decay
+    (c_j + d_j)/(2 m_j) below the band (:class:`_BranchRates`)."""
     # here, not at the top: loaded, scipy.optimize makes a C host of an FMU segfault at exit
     # (see trackcore.fmi.wheel)
     import scipy.optimize as so
@@ -571,8 +572,7 @@ class _BranchRates:
         return slow, fast, decay, above, ka, ca, m, kg, cg
 
     def residual(self, x):
-        slow, fast, decay = self._parts(x)[:3]
-        return self.PENALTY * np.concatenate([np.maximum(0.0, slow), np.maximum(0.0, fast), np.maximum(0.0, decay)])
+        return self.PENALTY * np.concatenate([np.maximum(0.0, r) for r in self._parts(x)[:3]])
 
     def jacobian(self, x):
         slow, fast, decay, above, ka, ca, m, kg, cg = self._parts(x)
