@@ -48,6 +48,7 @@ __all__ = [
     "INPUT_NAMES",
     "OUTPUT_NAMES",
     "RAIL_COMBINATIONS",
+    "NETWORK_END_MODELS",
     "dof_count",
 ]
 
@@ -55,6 +56,9 @@ __all__ = [
 #: of Models 3-4 (ends='semi_infinite_network'): two identical rails on symmetric sleepers
 #: keep the symmetric and the antisymmetric motion apart, so each has its own 2-port network.
 RAIL_COMBINATIONS = (("symmetric", (np.sqrt(0.5), np.sqrt(0.5))), ("antisymmetric", (np.sqrt(0.5), -np.sqrt(0.5))))
+
+#: The 3D models that take ends='semi_infinite_network' (Model 4's fits missed the 3 % goal).
+NETWORK_END_MODELS = ("fe3d_rigid_sleeper",)
 
 INPUT_NAMES = ("wheel_force_left", "wheel_force_right")
 OUTPUT_NAMES = ("rail_displacement_left", "rail_displacement_right")
@@ -257,6 +261,11 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
     if mesh.ends == "semi_infinite_network":
+        if model not in NETWORK_END_MODELS:
+            raise ParameterError(
+                f"ends='semi_infinite_network' is not available for {model}: its fitted networks missed the 3 % "
+                "goal in the pinned-pinned band (27-51 % at mid-span, docs/end_networks.md); use ends='semi_infinite' "
+                "(frequency domain), 'absorbing' or 'free'")
         return _with_end_networks(params, sleeper, model, extra_info, rail_options)
     n_sleepers, n_one = mesh.n_sleepers, mesh.n_dofs     # dofs of one rail
     k_rail, kh_rail, m_rail = mesh.matrices(p)
@@ -349,8 +358,8 @@ def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model:
     info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, end_network_key=key,
                 end_networks=facts)
     return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
-                             hysteretic_stiffness=sp.block_diag([exact.hysteretic_stiffness,
-                                                                 sp.csr_matrix((extra, extra))]).tocsr(),
+                             hysteretic_stiffness=None if exact.hysteretic_stiffness is None else
+                             sp.block_diag([exact.hysteretic_stiffness, sp.csr_matrix((extra, extra))]).tocsr(),
                              input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
                              info=info)
 
