@@ -71,9 +71,12 @@ def _networks(system):
 
 
 def _ship(system, model):
-    """Copy the networks this build fitted into the package's shipped fits."""
+    """Copy the networks this build fitted (not those it loaded from the package) into the
+    package's shipped fits."""
     key = system.info["end_network_key"]
     for name, facts in _networks(system):
+        if facts.get("cache") == "shipped":
+            continue
         fitted = end_networks.load_network(os.path.join(cache_directory(), facts["file_name"]))
         fitted.info["provenance"] = f"fit_model_end_network (FIT_VERSION {end_networks.FIT_VERSION})"
         file = end_networks.fit_file_name(dict(key, rail_combination=name) if name else key, shipped=True)
