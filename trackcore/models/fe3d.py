@@ -15,7 +15,9 @@ railpad (k_p, c_p) to the sleeper under it.
 Inputs ``wheel_force_left``, ``wheel_force_right`` [N]; outputs
 ``rail_displacement_left``, ``rail_displacement_right`` [m] at the load node of each
 rail.  Vertical bending dofs only; why that is exact for vertical loads, and the dof
-numbering: ``docs/models.md``.
+numbering: ``docs/models.md``.  ``ends="semi_infinite_network"`` (Model 3; Model 4's fits
+missed the goal): a fitted passive network per end for the symmetric and one for the
+antisymmetric motion of the rails (``docs/end_networks.md``).
 """
 from __future__ import annotations
 
