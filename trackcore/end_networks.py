@@ -722,9 +722,8 @@ def rail_ports(rail_combination) -> np.ndarray:
     return np.kron(c[:, None], np.eye(2))
 
 
-def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combination=(1.0,), frequencies=None):
-    """What a model's end-network fit needs, on ``frequencies`` [Hz] (default
-    :func:`fit_frequencies`): (omega [rad/s],
+def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combination=(1.0,)):
+    """What a model's end-network fit needs, on :func:`fit_frequencies`: (omega [rad/s],
     the right end's exact Z (n_omega, 2, 2), the sensitivities (per load: end-dof
     responses, left mirrored, and receptance of the model with the exact ends), the
     compliance of the model without its ends at (end dofs, load dofs)).  Several rails
@@ -733,7 +732,7 @@ def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combinat
     the symmetric motion of two identical rails, exact when the model keeps it apart from
     the others), ``load_dofs`` (n_loads, n_rails) the load dofs on each rail, each load
     sum_r c_r at them."""
-    f = fit_frequencies() if frequencies is None else np.asarray(frequencies, dtype=float)
+    f = fit_frequencies()
     w = 2 * np.pi * f
     term = system.boundary[0]
     ports = rail_ports(rail_combination)
