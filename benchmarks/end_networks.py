@@ -1,7 +1,7 @@
-"""Short Models 2-3 with fitted passive end networks (ends="semi_infinite_network") against the
+"""Short Models 2-4 with fitted passive end networks (ends="semi_infinite_network") against the
 infinite track: frequency domain, reduced state space, native FMU.
 
-Model 2 against the exact discrete analytical receptance; Model 3 (``--model``) against
+Model 2 against the exact discrete analytical receptance; Models 3-4 (``--model``) against
 the infinite FE track of the same model (ends="semi_infinite", the exact Floquet ends),
 under equal wheel loads and under a left-rail load (driving point).
 
@@ -52,7 +52,7 @@ def errors(f, h, ref):
 
 def _references(model, p, f, opts):
     """(label, load case, position, reference receptance) per row: Model 2 against the
-    exact discrete analytical receptance; Model 3 against the infinite FE track of the
+    exact discrete analytical receptance; Models 3-4 against the infinite FE track of the
     same model (ends="semi_infinite": the exact Floquet ends, frequency domain), equal
     and left-rail-only wheel loads."""
     if model == "fe2d":
@@ -64,7 +64,7 @@ def _references(model, p, f, opts):
 
 
 def _networks(system):
-    """[(name, the build's network facts)]: Model 2's one network, Model 3's two."""
+    """[(name, the build's network facts)]: Model 2's one network, Models 3-4's two."""
     if "end_networks" in system.info:
         return list(system.info["end_networks"].items())
     return [("", system.info["end_network"])]
@@ -86,7 +86,7 @@ def _ship(system, model):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", default="fe2d", choices=("fe2d", "fe3d_rigid_sleeper"))
+    ap.add_argument("--model", default="fe2d", choices=("fe2d", "fe3d_rigid_sleeper", "fe3d_flexible_sleeper"))
     ap.add_argument("--sleepers", type=int, default=9)
     ap.add_argument("--elements", type=int, default=8)
     ap.add_argument("--railpad-stiffness", type=float, default=None, metavar="K",

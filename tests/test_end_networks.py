@@ -19,8 +19,8 @@ L_S = 0.65
 #: The short Model 2 of the tests and docs: 9 sleepers (5.2 m), the default mesh (8 p2
 #: elements per span); its networks are shipped with the package (no fit in the tests).
 SHORT = dict(n_sleepers=9, elements_per_span=8, ends="semi_infinite_network")
-#: The two-rail model with network ends (a symmetric and an antisymmetric network per end).
-THREE_D = ["fe3d_rigid_sleeper"]
+#: The two-rail models with network ends (a symmetric and an antisymmetric network per end).
+THREE_D = ["fe3d_rigid_sleeper", "fe3d_flexible_sleeper"]
 
 
 def known_network(n_ports=2):
@@ -156,7 +156,7 @@ def test_shipped_networks_of_this_fit_decay_when_held(shipped_network_files):
         if f"FIT_VERSION {en.FIT_VERSION}" in net.info.get("provenance", ""):
             assert np.all(_held_port_decay(net) > 0.99 * en.SLOWEST_RATE * _decay_allowance(net, band_low)), path
             checked += 1
-    assert checked >= 1
+    assert checked >= 3
 
 
 def test_saved_network_loads_identically(tmp_path):
@@ -236,7 +236,7 @@ def test_two_rail_fit_data_splits_into_symmetric_and_antisymmetric(model):
 
 def test_refusals():
     """Negative elements, a zero mass, bad fit inputs, bad port maps and network ends on
-    Models 4-5 are refused."""
+    Model 5 are refused."""
     net = known_network()
     with pytest.raises(ParameterError, match="mass"):
         en.EndNetwork(net.directions, net.coupling_stiffness, net.coupling_damping, 0 * net.mass,
@@ -256,9 +256,8 @@ def test_refusals():
         en.fit_end_network(w, condensed(net, w), slowest_rate=-1.0)
     with pytest.raises(ParameterError, match="z_target"):
         en.fit_end_network(w, np.ones((20, 3, 3)))
-    for model in ("fe3d_flexible_sleeper", "fe3d_ballast"):
-        with pytest.raises(ParameterError, match="not available"):
-            registry.build_system(model, TrackParameters(), n_sleepers=5, ends="semi_infinite_network")
+    with pytest.raises(ParameterError, match="not available"):
+        registry.build_system("fe3d_ballast", TrackParameters(), n_sleepers=5, ends="semi_infinite_network")
     with pytest.raises(ParameterError, match="orthonormal"):
         net.through(np.ones((4, 2)))
     with pytest.raises(ParameterError, match="rail_combination"):
@@ -281,7 +280,7 @@ def short_model():
 
 def test_short_model_uses_the_shipped_network(short_model):
     """The short model's networks come with the package (no fit at build time) and pass
-    the passivity check on loading; so do the short Model 3's two per end."""
+    the passivity check on loading; so do the short Models 3-4's two per end."""
     info = short_model.info["end_network"]
     assert info["cache"] == "shipped"
     assert info["passivity_margin"] > -1e-9
@@ -313,7 +312,7 @@ def test_short_model_matches_the_infinite_track(short_model, paper_grid):
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["fe2d", *THREE_D])
 def test_short_model_state_space_is_stable_and_finite(model):
-    """registry.state_space of the short Models 2-3 with fitted ends: within the
+    """registry.state_space of the short Models 2-4 with fitted ends: within the
     reduction's 1 % of the full model's frequency response (direct solves, every
     input-output pair), poles in the left half plane, a 0.2 s response to a 10 kN step on
     every input finite and settling to the static deflection of the model's own K (a
@@ -337,7 +336,7 @@ def test_short_model_state_space_is_stable_and_finite(model):
 @pytest.mark.slow
 @pytest.mark.parametrize("model", THREE_D)
 def test_short_two_rail_model_matches_the_infinite_track(model, paper_grid):
-    """Model 3, 9 sleepers, the default mesh, a shipped symmetric and antisymmetric
+    """Models 3-4, 9 sleepers, the default mesh, a shipped symmetric and antisymmetric
     network at each end: the driving-point |H| under equal wheel loads and under a
     left-rail load, above a sleeper and at mid-span, against the infinite FE track of
     the same model (ends='semi_infinite', the exact Floquet ends, docs/track_ends.md), on

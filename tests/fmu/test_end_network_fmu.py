@@ -1,7 +1,7 @@
-"""Native FMUs of the short Models 2-3 with fitted passive end networks
+"""Native FMUs of the short Models 2-4 with fitted passive end networks
 (ends='semi_infinite_network'), identified through fmpy and compared with the infinite
 track -- Model 2: the exact discrete analytical receptance
-(trackcore.analytical.discrete_receptance); Model 3: the infinite FE track of the same
+(trackcore.analytical.discrete_receptance); Models 3-4: the infinite FE track of the same
 model (its exact Floquet ends) -- and with the model's own frequency response (the full
 M, C, K with the networks, no reduction).
 
@@ -43,9 +43,9 @@ def test_native_fmu_of_the_short_model_with_network_ends(tmp_path):
     assert err.max() < 0.03, (f[err.argmax()], err.max())
 
 
-@pytest.mark.parametrize("model", ["fe3d_rigid_sleeper"])
+@pytest.mark.parametrize("model", ["fe3d_rigid_sleeper", "fe3d_flexible_sleeper"])
 def test_native_fmu_of_a_short_two_rail_model_with_network_ends(model, tmp_path):
-    """Model 3, 9 sleepers, a symmetric and an antisymmetric network per end: the
+    """Models 3-4, 9 sleepers, a symmetric and an antisymmetric network per end: the
     exported FMU identified under equal wheel loads and under a left-rail load, within
     2 % (complex) of the model's own full frequency response and, by magnitude, within
     the 3 % goal of the infinite FE track of the same model (ends='semi_infinite', the

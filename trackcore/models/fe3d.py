@@ -15,9 +15,9 @@ railpad (k_p, c_p) to the sleeper under it.
 Inputs ``wheel_force_left``, ``wheel_force_right`` [N]; outputs
 ``rail_displacement_left``, ``rail_displacement_right`` [m] at the load node of each
 rail.  Vertical bending dofs only; why that is exact for vertical loads, and the dof
-numbering: ``docs/models.md``.  ``ends="semi_infinite_network"`` (Model 3; Model 4's fits
-missed the goal): a fitted passive network per end for the symmetric and one for the
-antisymmetric motion of the rails (``docs/end_networks.md``).
+numbering: ``docs/models.md``.  ``ends="semi_infinite_network"``: a fitted passive network
+per end for the symmetric and one for the antisymmetric motion of the rails
+(``docs/end_networks.md``).
 """
 from __future__ import annotations
 
@@ -50,7 +50,6 @@ __all__ = [
     "INPUT_NAMES",
     "OUTPUT_NAMES",
     "RAIL_COMBINATIONS",
-    "NETWORK_END_MODELS",
     "dof_count",
 ]
 
@@ -58,9 +57,6 @@ __all__ = [
 #: of Models 3-4 (ends='semi_infinite_network'): two identical rails on symmetric sleepers
 #: keep the symmetric and the antisymmetric motion apart, so each has its own 2-port network.
 RAIL_COMBINATIONS = (("symmetric", (np.sqrt(0.5), np.sqrt(0.5))), ("antisymmetric", (np.sqrt(0.5), -np.sqrt(0.5))))
-
-#: The 3D models that take ends='semi_infinite_network' (Model 4's fits missed the 3 % goal).
-NETWORK_END_MODELS = ("fe3d_rigid_sleeper",)
 
 INPUT_NAMES = ("wheel_force_left", "wheel_force_right")
 OUTPUT_NAMES = ("rail_displacement_left", "rail_displacement_right")
@@ -263,11 +259,6 @@ def _build(params: TrackParameters, sleeper: SleeperMatrices, model: str, *, ext
     p = params
     mesh = RailMesh.from_options(p, **rail_options)
     if mesh.ends == "semi_infinite_network":
-        if model not in NETWORK_END_MODELS:
-            raise ParameterError(
-                f"ends='semi_infinite_network' is not available for {model}: its fitted networks missed the 3 % "
-                "goal in the pinned-pinned band (27-51 % at mid-span, docs/end_networks.md); use ends='semi_infinite' "
-                "(frequency domain), 'absorbing' or 'free'")
         return _with_end_networks(params, sleeper, model, extra_info, rail_options)
     n_sleepers, n_one = mesh.n_sleepers, mesh.n_dofs     # dofs of one rail
     k_rail, kh_rail, m_rail = mesh.matrices(p)

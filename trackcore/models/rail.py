@@ -23,7 +23,7 @@ Non-reflecting ends (``ends="semi_infinite"`` or ``"semi_infinite_analytical"``)
 the dynamic stiffness of the semi-infinite periodic track beyond each end sleeper
 (:mod:`trackcore.track_ends`, ``docs/track_ends.md``): the model is then the infinite
 track in the frequency domain, and frequency-domain only.  Fitted ends
-(``ends="semi_infinite_network"``, Models 2-3) attach a passive mass-spring-dashpot network
+(``ends="semi_infinite_network"``, Models 2-4) attach a passive mass-spring-dashpot network
 fitted to that end stiffness (:mod:`trackcore.end_networks`): extra dofs, so they work in
 the time domain too.
 """
@@ -94,7 +94,7 @@ RAIL_OPTIONS = {
         "free", "'free' rail ends, 'absorbing' ends (wave-resistance end dashpots + graded dashpot zone), "
         "'semi_infinite' (the semi-infinite FE track of the same mesh attached at both end sleepers: the "
         "infinite FE track; frequency domain only) or 'semi_infinite_analytical' (the same with the exact "
-        "Timoshenko rail beyond the ends; frequency domain only) or 'semi_infinite_network' (Models 2-3: a passive "
+        "Timoshenko rail beyond the ends; frequency domain only) or 'semi_infinite_network' (Models 2-4: a passive "
         "mass-spring-dashpot network fitted to the semi-infinite FE track's end stiffness at each end; extra "
         "dofs, time domain too)"),
     "absorbing_length": ModelOption(
