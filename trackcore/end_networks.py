@@ -20,8 +20,10 @@ dictionary of branches (resonances on a log grid and a dense pinned-pinned grid,
 damping ratios and lever directions), weighted by the first-order error of the model's
 driving-point receptance it causes, pruned to ``max_dofs`` internal dofs, then least
 squares on the exact receptance error with minimax (Lawson) rounds and bounded branch
-relaxation rates.  The networks of the Table 1 parameters are shipped in
-``end_network_fits/``.  Derivation, choices and measurements: ``docs/end_networks.md``.
+relaxation rates.  Two rails (Models 3-4): one network per rail combination
+(:func:`rail_ports`, :meth:`EndNetwork.through`, :func:`joined`).  The networks of the
+Table 1 parameters are shipped in ``end_network_fits/``.  Derivation, choices and
+measurements: ``docs/end_networks.md``.
 """
 from __future__ import annotations
 
