@@ -50,17 +50,27 @@ def errors(f, h, ref):
     return f"{100 * e[i_out]:.2f} ({f[i_out]:.0f} Hz)", f"{100 * e[i_in]:.2f} ({f[i_in]:.0f} Hz)"
 
 
-def _references(model, p, f, opts):
-    """(label, load case, position, reference receptance) per row: Model 2 against the
-    exact discrete analytical receptance; Models 3-4 against the infinite FE track of the
-    same model (ends="semi_infinite": the exact Floquet ends, frequency domain), equal
-    and left-rail-only wheel loads."""
+def _reference(model, p, f, opts, case, position="sleeper"):
+    """The reference receptance [m/N] at ``f`` [Hz]: Model 2 the exact discrete analytical
+    receptance; Models 3-4 the infinite FE track of the same model (ends="semi_infinite":
+    the exact Floquet ends, frequency domain) under load case ``case``."""
     if model == "fe2d":
-        return [(pos, None, pos, analytical.discrete_receptance(p, f, pos)) for pos in ("sleeper", "midspan")]
-    exact = dict(opts, ends="semi_infinite")
-    return [(f"{case} loads, {pos}", case, pos,
-             registry.receptance(model, p, f, load_case=case, load_position=pos, **exact))
-            for case in ("symmetric", "left") for pos in ("sleeper", "midspan")]
+        return analytical.discrete_receptance(p, f, position)
+    return registry.receptance(model, p, f, load_case=case, load_position=position, **dict(opts, ends="semi_infinite"))
+
+
+def _cases(model):
+    """The load cases a row is made for: Model 2's one wheel force; equal and left-rail-only
+    wheel loads on Models 3-4."""
+    return [None] if model == "fe2d" else ["symmetric", "left"]
+
+
+def _driving_point(h, model, case):
+    """The first output's receptance [m/N] under load case ``case`` from a receptance
+    matrix h (n_f, n_out, n_in), with the registry's load-case weights."""
+    cases = registry.get_model(model).load_cases
+    weights = np.asarray(cases[case] if case is not None else next(iter(cases.values())), dtype=float)
+    return h[:, 0, :weights.size] @ weights
 
 
 def _networks(system):
@@ -116,37 +126,33 @@ def main(argv=None):
     if args.ship:
         _ship(system, model)
     reference = "analytical discrete receptance" if model == "fe2d" else "infinite FE track (ends='semi_infinite')"
-    for label, case, position, ref in _references(model, p, f, opts):
-        sys_ = registry.build_system(model, p, load_position=position, **opts)
-        h = sys_.receptance(f)
-        h = h[:, 0, 0] if case in (None, "left") else h[:, 0].sum(axis=1)
-        rows.append((f"network ends, full model, {label}", *errors(f, h, ref)))
-        t1 = time.perf_counter()
-        ss = registry.state_space(model, p, load_position=position, **opts)
-        h_ss = ss.frequency_response(f)
-        h_ss = h_ss[:, 0, 0] if case in (None, "left") else h_ss[:, 0].sum(axis=1)
-        rows.append((f"network ends, reduced state space ({ss.n_states} states), {label}", *errors(f, h_ss, ref)))
-        print(f"state space ({label}): {ss.n_states} states in {time.perf_counter() - t1:.1f} s, slowest pole "
-              f"{ss.poles().real.max():.3g} 1/s")
+    for case in _cases(model):
+        for position in ("sleeper", "midspan"):
+            label = position if case is None else f"{case} loads, {position}"
+            ref = _reference(model, p, f, opts, case, position)
+            h = registry.build_system(model, p, load_position=position, **opts).receptance(f)
+            rows.append((f"network ends, full model, {label}", *errors(f, _driving_point(h, model, case), ref)))
+            t1 = time.perf_counter()
+            ss = registry.state_space(model, p, load_position=position, **opts)
+            h_ss = _driving_point(ss.frequency_response(f), model, case)
+            rows.append((f"network ends, reduced state space ({ss.n_states} states), {label}", *errors(f, h_ss, ref)))
+            print(f"state space ({label}): {ss.n_states} states in {time.perf_counter() - t1:.1f} s, slowest pole "
+                  f"{ss.poles().real.max():.3g} 1/s")
     if args.fmu:
         from trackcore.export import export_model
         from trackcore.fmu_validation import identify
 
-        cases = [None] if model == "fe2d" else ["symmetric", "left"]
         with tempfile.TemporaryDirectory() as d:
             t1 = time.perf_counter()
             path, _ = export_model(model, p, opts, out=os.path.join(d, "Short.fmu"))
             t_export = time.perf_counter() - t1
-            for case in cases:
+            for case in _cases(model):
                 t1 = time.perf_counter()
                 res = identify(path, model=model, step_size=2e-5, frequency_resolution=5.0, transient_periods=12,
                                load_case=case)
                 fi, hi = res["frequencies"], res["receptance"]
                 keep = (fi >= 20) & (fi <= 2000)
-                if model == "fe2d":
-                    ref = analytical.discrete_receptance(p, fi[keep])
-                else:
-                    ref = registry.receptance(model, p, fi[keep], load_case=case, **dict(opts, ends="semi_infinite"))
+                ref = _reference(model, p, fi[keep], opts, case)
                 rows.append((f"network ends, native FMU identified (20 Hz - 2 kHz){'' if case is None else ', ' + case}",
                              *errors(fi[keep], hi[keep], ref)))
                 print(f"FMU ({case or 'wheel force'}): identification {time.perf_counter() - t1:.1f} s (12 transient "

@@ -43,6 +43,7 @@ from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
 __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
+           "with_end_networks", "fit_load_nodes", "network_facts",
            "fit_frequencies", "model_fit_data", "rail_ports", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
            "save_network", "load_network"]
@@ -251,6 +252,39 @@ def append_networks(mass, damping, stiffness, attachments) -> tuple[sp.csr_matri
             grown = grown + sp.csr_matrix((v, (r, c)), shape=(size, size))
         out.append(grown.tocsr())
     return out[0], out[1], out[2], extra
+
+
+def fit_load_nodes(mesh) -> list[int]:
+    """The rail nodes of a :class:`~trackcore.models.rail.RailMesh` whose receptance a
+    model's end-network fit weights: above the middle sleeper and, with an even
+    ``elements_per_span``, at mid-span of the bay right of it."""
+    mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
+    return [mid] + ([mid + mesh.elements_per_span // 2] if mesh.elements_per_span % 2 == 0 else [])
+
+
+def network_facts(net: EndNetwork) -> dict:
+    """The scalar entries of a network's ``info`` (fit facts for a system's ``info``)."""
+    return {k: v for k, v in net.info.items() if isinstance(v, (int, float, str))}
+
+
+def with_end_networks(exact: SecondOrderSystem, right: EndNetwork, end_dofs, info: dict) -> SecondOrderSystem:
+    """The model ``exact`` (built with ``ends="semi_infinite"``) with the network ``right``
+    at its last end dofs and its mirror image (theta reversed) at its first, instead of
+    the exact ends: ``end_dofs`` (first end's k, last end's k), the networks' internal
+    dofs appended; ``info`` added to the system's."""
+    k = right.n_ports
+    left = right.mirrored(np.tile([1.0, -1.0], k // 2))
+    end_dofs = np.asarray(end_dofs)
+    mass, damping, stiffness, extra = append_networks(exact.mass, exact.damping, exact.stiffness,
+                                                      [(left, end_dofs[:k]), (right, end_dofs[k:])])
+    b = np.vstack([exact.input_matrix, np.zeros((extra, exact.input_matrix.shape[1]))])
+    c = np.hstack([exact.output_matrix, np.zeros((exact.output_matrix.shape[0], extra))])
+    kh = exact.hysteretic_stiffness
+    return SecondOrderSystem(
+        mass=mass, damping=damping, stiffness=stiffness,
+        hysteretic_stiffness=None if kh is None else sp.block_diag([kh, sp.csr_matrix((extra, extra))]).tocsr(),
+        input_matrix=b, output_matrix=c, input_names=exact.input_names, output_names=exact.output_names,
+        info=dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, **info))
 
 
 # ---------------------------------------------------------------------------- fitting

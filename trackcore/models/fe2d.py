@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..end_networks import MAX_NETWORK_DOFS, append_networks, fit_model_end_network
+from ..end_networks import MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, network_facts, with_end_networks
 from ..parameters import TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -94,17 +94,8 @@ def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) 
     exact = build(params, absorbing_end_factors=absorbing_end_factors, **dict(options, ends="semi_infinite"))
     mesh = RailMesh.from_options(params, **dict(options, ends="semi_infinite"))
     (l0, l1), (r0, r1) = mesh.end_dofs
-    mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
-    loads = [2 * mid] + ([2 * (mid + mesh.elements_per_span // 2)] if mesh.elements_per_span % 2 == 0 else [])
+    loads = [2 * node for node in fit_load_nodes(mesh)]
     key = dict(model="fe2d", params=params.resolved(), n_sleepers=mesh.n_sleepers,
                elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads)
     net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key)
-    mass, damping, stiffness, extra = append_networks(
-        exact.mass, exact.damping, exact.stiffness, [(net.mirrored((1.0, -1.0)), (l0, l1)), (net, (r0, r1))])
-    b = np.vstack([exact.input_matrix, np.zeros((extra, 1))])
-    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, end_network_key=key,
-                end_network={k: v for k, v in net.info.items() if isinstance(v, (int, float, str))})
-    return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
-                             hysteretic_stiffness=None if exact.hysteretic_stiffness is None else
-                             sp.block_diag([exact.hysteretic_stiffness, sp.csr_matrix((extra, extra))]).tocsr(),
-                             input_matrix=b, output_matrix=b.T, info=info)
+    return with_end_networks(exact, net, (l0, l1, r0, r1), dict(end_network_key=key, end_network=network_facts(net)))

@@ -28,7 +28,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
-from ..end_networks import MAX_NETWORK_DOFS, append_networks, fit_model_end_network, joined, rail_ports
+from ..end_networks import (MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, joined, network_facts,
+                            rail_ports, with_end_networks)
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -321,9 +322,7 @@ def _end_fit_inputs(params: TrackParameters, sleeper: SleeperMatrices, model: st
     of its end-network fits."""
     exact = _build(params, sleeper, model, extra_info=extra_info, **dict(rail_options, ends="semi_infinite"))
     mesh = RailMesh.from_options(params, **dict(rail_options, ends="semi_infinite"))
-    mid = (mesh.n_sleepers - 1) // 2 * mesh.elements_per_span
-    nodes = [mid] + ([mid + mesh.elements_per_span // 2] if mesh.elements_per_span % 2 == 0 else [])
-    loads = [[2 * node, mesh.n_dofs + 2 * node] for node in nodes]
+    loads = [[2 * node, mesh.n_dofs + 2 * node] for node in fit_load_nodes(mesh)]
     key = dict(model=model, params=params.resolved(), n_sleepers=mesh.n_sleepers,
                elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads,
                sleeper=dict(extra_info or {}))
@@ -342,19 +341,8 @@ def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model:
         net = fit_model_end_network(exact, loads, end_dofs, port_scale=params.sleeper_spacing,
                                     key=dict(key, rail_combination=name), rail_combination=combination)
         parts.append(net.through(rail_ports(combination)))
-        facts[name] = {k: v for k, v in net.info.items() if isinstance(v, (int, float, str))}
-    right = joined(parts)
-    mass, damping, stiffness, extra = append_networks(
-        exact.mass, exact.damping, exact.stiffness,
-        [(right.mirrored(np.tile([1.0, -1.0], 2)), end_dofs[:4]), (right, end_dofs[4:])])
-    b = np.vstack([exact.input_matrix, np.zeros((extra, exact.input_matrix.shape[1]))])
-    info = dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, end_network_key=key,
-                end_networks=facts)
-    return SecondOrderSystem(mass=mass, damping=damping, stiffness=stiffness,
-                             hysteretic_stiffness=None if exact.hysteretic_stiffness is None else
-                             sp.block_diag([exact.hysteretic_stiffness, sp.csr_matrix((extra, extra))]).tocsr(),
-                             input_matrix=b, output_matrix=b.T, input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
-                             info=info)
+        facts[name] = network_facts(net)
+    return with_end_networks(exact, joined(parts), end_dofs, dict(end_network_key=key, end_networks=facts))
 
 
 def build_rigid_sleeper(params: TrackParameters, **options) -> SecondOrderSystem:
