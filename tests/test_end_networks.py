@@ -234,6 +234,18 @@ def test_two_rail_fit_data_splits_into_symmetric_and_antisymmetric(model):
         assert np.abs(fitted - own[name]).max() < 1e-10 * np.abs(own[name]).max(), name
 
 
+def test_identify_refuses_an_unknown_load_case(tmp_path):
+    """fmu_validation.identify refuses a load case the registry model does not have, and
+    a load case without a model, before it opens the FMU (none exists at the path)."""
+    from trackcore.fmu_validation import identify
+
+    missing = tmp_path / "none.fmu"
+    with pytest.raises(ParameterError, match="unknown load case 'right'.*symmetric, left"):
+        identify(missing, model="fe3d_rigid_sleeper", load_case="right")
+    with pytest.raises(ParameterError, match="needs the registry model"):
+        identify(missing, load_case="left")
+
+
 def test_refusals():
     """Negative elements, a zero mass, bad fit inputs, bad port maps and network ends on
     Model 5 are refused."""

@@ -107,10 +107,7 @@ def identify(fmu_path: Path, *, model: str | None = None, step_size: float = 2e-
     the weights of the registry model's ``load_case`` (default: its first; one input:
     weight 1) and the first output (the displacement under the first load) is analysed.
     Returns frequencies [Hz], receptance [m/N], periodicity error, run time [s], steps."""
-    md = read_model_description(str(fmu_path))
-    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
-    output = next(v.name for v in md.modelVariables if v.causality == "output")
-    weights = (1.0,) * len(inputs)
+    weights = None
     if model is not None:
         cases = registry.get_model(model).load_cases
         if load_case is not None and load_case not in cases:
@@ -118,6 +115,11 @@ def identify(fmu_path: Path, *, model: str | None = None, step_size: float = 2e-
         weights = cases[load_case] if load_case is not None else next(iter(cases.values()))
     elif load_case is not None:
         raise ParameterError("load_case needs the registry model (model=...)")
+    md = read_model_description(str(fmu_path))
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    output = next(v.name for v in md.modelVariables if v.causality == "output")
+    if weights is None:
+        weights = (1.0,) * len(inputs)
     ms = ident.design_multisine(f_min, f_max, step_size, frequency_resolution=frequency_resolution)
     signal = ms.signal(transient_periods + 2)
     force = np.outer(signal, weights)
