@@ -144,16 +144,16 @@ def _decay_allowance(net, band_low):
 
 
 def test_shipped_networks_of_this_fit_decay_when_held(shipped_network_files):
-    """Every branch of every shipped network that fit_model_end_network of this
-    FIT_VERSION fitted decays, port held, at least at SLOWEST_RATE x min(1, (2 pi 5 Hz /
-    omega_j)^2) [1/s] (to 1 %): no nearly free slow mode below the fitted band, which
+    """Every branch of every shipped network that a fit version with the decay bound
+    (DECAY_BOUND_VERSIONS) fitted decays, port held, at least at SLOWEST_RATE x min(1,
+    (2 pi 5 Hz / omega_j)^2) [1/s] (to 1 %): no nearly free slow mode below the fitted band, which
     the frequency-domain fit cannot see.  (Model 2's network, and its copy for Model 3's
     symmetric motion, predate the bound: docs/end_networks.md.)"""
     band_low = 2 * np.pi * en.FIT_BAND[0]
     checked = 0
     for path in shipped_network_files:
         net = en.load_network(path)
-        if f"FIT_VERSION {en.FIT_VERSION}" in net.info.get("provenance", ""):
+        if any(f"FIT_VERSION {v}" in net.info.get("provenance", "") for v in en.DECAY_BOUND_VERSIONS):
             assert np.all(_held_port_decay(net) > 0.99 * en.SLOWEST_RATE * _decay_allowance(net, band_low)), path
             checked += 1
     assert checked >= 3
@@ -274,6 +274,31 @@ def test_refusals():
         net.through(np.ones((4, 2)))
     with pytest.raises(ParameterError, match="rail_combination"):
         en.rail_ports((1.0, 1.0))
+
+
+def test_fit_bands_follow_the_pinned_pinned_frequency():
+    """The dense fit grid and the band branches sit on the track's own pinned-pinned band:
+    for Table 1's track (942.3 Hz) the grid is the one the shipped networks were fitted on
+    (2 Hz steps over 860-1100 Hz); with 0.6 m sleeper spacing the pinned-pinned frequency
+    is 1070.6 Hz (the Timoshenko rail's closed form) and the same 120 points move with it."""
+    table1 = analytical.pinned_pinned_frequency(TrackParameters())
+    assert en.pinned_pinned_scale(table1) == 1.0
+    expected = np.unique(np.concatenate([np.geomspace(5.0, 3000.0, 240), np.arange(860.0, 1100.0, 2.0)]))
+    assert np.array_equal(en.fit_frequencies(table1), expected)
+    assert np.array_equal(en.fit_frequencies(), expected)
+    f_pp = analytical.pinned_pinned_frequency(TrackParameters().replace(sleeper_spacing=0.6))
+    assert f_pp == pytest.approx(1070.6, abs=0.1)
+    grid = en.fit_frequencies(f_pp)
+    dense = grid[np.isin(grid, np.geomspace(5.0, 3000.0, 240), invert=True)]
+    assert dense.size == 120
+    assert dense.min() == pytest.approx(860.0 * f_pp / table1) and dense.max() == pytest.approx(1098.0 * f_pp / table1)
+    net = en.with_band_branches(known_network(), 1e8, 0.6, f_pp)
+    band = net.directions.shape[0] - known_network().directions.shape[0]
+    om = np.sqrt((net.coupling_stiffness + net.ground_stiffness) / net.mass)[-band:] / (2 * np.pi)
+    lo, hi = (x * f_pp / table1 for x in en.BAND_BRANCH_HZ)
+    assert band == en.BAND_BRANCHES and np.all((om > 0.99 * lo) & (om < 1.01 * hi))
+    with pytest.raises(ParameterError, match="pinned_pinned_hz"):
+        en.fit_frequencies(-1.0)
 
 
 def test_unfitted_margin_detects_an_active_end():

@@ -44,15 +44,20 @@ from .user_cache import cache_directory
 
 __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
            "with_end_networks", "fit_load_nodes", "network_facts",
-           "fit_frequencies", "model_fit_data", "rail_ports", "FIT_BAND", "PINNED_PINNED_BAND", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
+           "fit_frequencies", "model_fit_data", "rail_ports", "pinned_pinned_scale", "FIT_BAND", "PINNED_PINNED_BAND",
+           "DENSE_RESONANCE_BAND", "DECAY_BOUND_VERSIONS", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
            "save_network", "load_network"]
 
 #: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
 FIT_BAND = (5.0, 3000.0)
-#: Band [Hz] of the dense fit grid and of the dense resonance grid (the track's pinned-pinned
-#: band, where the end stiffness has its stop-band edges).
+#: Band [Hz] of the dense fit grid (the track's pinned-pinned band, where the end stiffness
+#: has its stop-band edges), for Table 1's pinned-pinned frequency
+#: (:data:`TABLE1_PINNED_PINNED_HZ`); this band, DENSE_RESONANCE_BAND and BAND_BRANCH_HZ move
+#: with a track's own pinned-pinned frequency (:func:`pinned_pinned_scale`).
 PINNED_PINNED_BAND = (860.0, 1100.0)
+#: Band [Hz] of the dictionary's dense resonance grid (Table 1's pinned-pinned frequency).
+DENSE_RESONANCE_BAND = (880.0, 1060.0)
 #: Largest number of internal dofs of one end network (a fit asks for at most this).
 MAX_NETWORK_DOFS = 40
 #: Internal dofs per end of the networks the models attach (the dictionary's, then the band
@@ -77,13 +82,39 @@ BAND_STAGE = (10, 400)
 SLOWEST_RATE = 2 * np.pi
 FASTEST_RATE = 2 * np.pi * 3e4
 #: Version of the fit; part of the cache key (bump it when the fit changes).
-FIT_VERSION = "end-network-4"
+FIT_VERSION = "end-network-5"
+#: The fit versions with the decay bound of :class:`_BranchRates` (5: the pinned-pinned
+#: bands move with the track's pinned-pinned frequency; the same fit for Table 1's).
+DECAY_BOUND_VERSIONS = ("end-network-4", "end-network-5")
 #: Networks fitted for the Table 1 parameters, shipped with the package (same file names
 #: as the cache: the fit's key).
 SHIPPED_FITS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "end_network_fits")
 
 #: Networks fitted in this process, by cache key.
 _FITTED: dict[str, "EndNetwork"] = {}
+
+
+def _table1_pinned_pinned_hz() -> float:
+    from .analytical import (
+        pinned_pinned_frequency,  # here: analytical imports much of the package
+    )
+    from .parameters import TrackParameters
+    return pinned_pinned_frequency(TrackParameters())
+
+
+def pinned_pinned_scale(pinned_pinned_hz: float | None) -> float:
+    """The factor the fit's pinned-pinned bands are moved by for a track whose pinned-pinned
+    frequency is ``pinned_pinned_hz`` [Hz] (:func:`trackcore.analytical.pinned_pinned_frequency`):
+    its ratio to Table 1's (942.3 Hz); 1 for None (Table 1's track)."""
+    if pinned_pinned_hz is None:
+        return 1.0
+    if not (np.isfinite(pinned_pinned_hz) and pinned_pinned_hz > 0):
+        raise ParameterError(f"pinned_pinned_hz must be a positive frequency in Hz, got {pinned_pinned_hz!r}")
+    return float(pinned_pinned_hz) / _table1_pinned_pinned_hz()
+
+
+def _scaled(band, scale):
+    return (band[0] * scale, band[1] * scale)
 
 
 def _psd(name, a, k):
@@ -742,10 +773,15 @@ def _model(x, nb, k, z_ref, w_ref, s):
 
 
 # ---------------------------------------------------------------------------- a model's ends
-def fit_frequencies() -> np.ndarray:
-    """The fit grid [Hz]: 240 log points over :data:`FIT_BAND` and every 2 Hz over
-    :data:`PINNED_PINNED_BAND`."""
-    return np.unique(np.concatenate([np.geomspace(*FIT_BAND, 240), np.arange(*PINNED_PINNED_BAND, 2.0)]))
+def fit_frequencies(pinned_pinned_hz: float | None = None) -> np.ndarray:
+    """The fit grid [Hz]: 240 log points over :data:`FIT_BAND` and 120 evenly spaced over
+    :data:`PINNED_PINNED_BAND` (every 2 Hz) moved to the track's pinned-pinned frequency
+    ``pinned_pinned_hz`` [Hz] (:func:`pinned_pinned_scale`; default Table 1's), the part
+    within FIT_BAND."""
+    scale = pinned_pinned_scale(pinned_pinned_hz)
+    dense = np.arange(*PINNED_PINNED_BAND, 2.0) * scale
+    dense = dense[(dense >= FIT_BAND[0]) & (dense <= FIT_BAND[1])]
+    return np.unique(np.concatenate([np.geomspace(*FIT_BAND, 240), dense]))
 
 
 def rail_ports(rail_combination) -> np.ndarray:
@@ -758,8 +794,10 @@ def rail_ports(rail_combination) -> np.ndarray:
     return np.kron(c[:, None], np.eye(2))
 
 
-def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combination=(1.0,)):
-    """What a model's end-network fit needs, on :func:`fit_frequencies`: (omega [rad/s],
+def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combination=(1.0,),
+                   pinned_pinned_hz: float | None = None):
+    """What a model's end-network fit needs, on :func:`fit_frequencies` (of the track's
+    pinned-pinned frequency ``pinned_pinned_hz`` [Hz], default Table 1's): (omega [rad/s],
     the right end's exact Z (n_omega, 2, 2), the sensitivities (per load: end-dof
     responses, left mirrored, and receptance of the model with the exact ends), the
     compliance of the model without its ends at (end dofs, load dofs)).  Several rails
@@ -768,7 +806,7 @@ def model_fit_data(system: SecondOrderSystem, load_dofs, end_dofs, rail_combinat
     the symmetric motion of two identical rails, exact when the model keeps it apart from
     the others), ``load_dofs`` (n_loads, n_rails) the load dofs on each rail, each load
     sum_r c_r at them."""
-    f = fit_frequencies()
+    f = fit_frequencies(pinned_pinned_hz)
     w = 2 * np.pi * f
     term = system.boundary[0]
     ports = rail_ports(rail_combination)
@@ -812,15 +850,19 @@ def fit_file_name(key: dict, max_dofs: int = NETWORK_DOFS, *, shipped: bool = Fa
     model, however it was fitted: its ``info["provenance"]`` says how)."""
     what = dict(key=key) if shipped else dict(
         version=FIT_VERSION, key=key, max_dofs=max_dofs, weight=IMPEDANCE_WEIGHT, iterations=FIT_ITERATIONS,
-        stages=FIT_STAGES, rates=(SLOWEST_RATE, FASTEST_RATE), band=(BAND_BRANCHES, BAND_BRANCH_HZ, BAND_STAGE))
+        stages=FIT_STAGES, rates=(SLOWEST_RATE, FASTEST_RATE), band=(BAND_BRANCHES, BAND_BRANCH_HZ, BAND_STAGE),
+        dense=(PINNED_PINNED_BAND, DENSE_RESONANCE_BAND))
     text = json.dumps(what, sort_keys=True, default=str)
     return f"end-network-{hashlib.sha256(text.encode()).hexdigest()[:24]}.npz"
 
 
-def with_band_branches(net: EndNetwork, z_ww_scale: float, port_scale: float) -> EndNetwork:
+def with_band_branches(net: EndNetwork, z_ww_scale: float, port_scale: float,
+                       pinned_pinned_hz: float | None = None) -> EndNetwork:
     """``net`` plus the :data:`BAND_BRANCHES` pinned-pinned branches (alternately on w and
-    on theta; springs 3e-4 x ``z_ww_scale`` [N/m]); ``port_scale`` [m]: L_s."""
-    om = 2 * np.pi * np.linspace(*BAND_BRANCH_HZ, BAND_BRANCHES)
+    on theta; springs 3e-4 x ``z_ww_scale`` [N/m]) over BAND_BRANCH_HZ moved to the track's
+    pinned-pinned frequency ``pinned_pinned_hz`` [Hz] (default Table 1's); ``port_scale``
+    [m]: L_s."""
+    om = 2 * np.pi * np.linspace(*_scaled(BAND_BRANCH_HZ, pinned_pinned_scale(pinned_pinned_hz)), BAND_BRANCHES)
     ka = np.full(BAND_BRANCHES, 3e-4 * z_ww_scale)
     m = ka / om**2
     a = np.where(np.arange(BAND_BRANCHES) % 2, np.pi / 2, 0.0)
@@ -834,13 +876,15 @@ def with_band_branches(net: EndNetwork, z_ww_scale: float, port_scale: float) ->
 @single_blas_thread
 def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, port_scale: float,
                           key: dict | None = None, max_dofs: int = NETWORK_DOFS,
-                          rail_combination=(1.0,)) -> EndNetwork:
+                          rail_combination=(1.0,), pinned_pinned_hz: float | None = None) -> EndNetwork:
     """The end network (right end; mirror theta for the left) of a model built with its
     exact semi-infinite ends: ``system`` carries them as its one boundary term on
     ``end_dofs`` = (w, theta of the first node, w, theta of the last; per rail, see
     :func:`model_fit_data`) and the fit weights the receptance error at each of
     ``load_dofs`` (unit loads).  Several rails: the network of their
     ``rail_combination`` (its ports: :func:`rail_ports`).  ``port_scale`` [m]: L_s.
+    ``pinned_pinned_hz`` [Hz]: the track's pinned-pinned frequency, where the fit grid and
+    the band resonances are dense (:func:`pinned_pinned_scale`; default Table 1's).
     Per ``key`` (JSON-able: what determines the fit) taken from this process, the shipped
     networks (:data:`SHIPPED_FITS`) or the disk cache (``$TRACKCORE_CACHE`` or
     ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached."""
@@ -855,27 +899,30 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
         for folder, file, origin in ((SHIPPED_FITS, shipped, "shipped"), (cache_directory(), name, "hit")):
             path = os.path.join(folder, file) if folder else None
             if path and os.path.isfile(path):
-                net = _checked(load_network(path), f"the end network in {path}")
+                net = _checked(load_network(path), f"the end network in {path}",
+                               2 * np.pi * fit_frequencies(pinned_pinned_hz))
                 net.info["cache"] = origin
                 _FITTED[name] = net
                 return net
-    w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs, rail_combination)
+    w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs, rail_combination, pinned_pinned_hz)
+    scale = pinned_pinned_scale(pinned_pinned_hz)
     common = dict(port_scale=port_scale, sensitivities=sens, impedance_weight=IMPEDANCE_WEIGHT,
                   compliance=compliance, slowest_rate=SLOWEST_RATE)
     t0 = time.perf_counter()
-    net = fit_end_network(w, z_right, max_dofs=max_dofs, dense_band=(880.0, 1060.0),
+    net = fit_end_network(w, z_right, max_dofs=max_dofs, dense_band=_scaled(DENSE_RESONANCE_BAND, scale),
                           max_iterations=FIT_ITERATIONS, **common)
     evaluations = net.info["iterations"]
     for rounds, iterations in FIT_STAGES:
         net = fit_end_network(w, z_right, start=net, max_iterations=iterations, minimax_rounds=rounds,
                               round_iterations=iterations, **common)
         evaluations += net.info["iterations"]
-    net = fit_end_network(w, z_right, start=with_band_branches(net, np.median(np.abs(z_right[:, 0, 0])), port_scale),
+    net = fit_end_network(w, z_right, start=with_band_branches(net, np.median(np.abs(z_right[:, 0, 0])), port_scale,
+                                                               pinned_pinned_hz),
                           max_iterations=BAND_STAGE[1], minimax_rounds=BAND_STAGE[0],
                           round_iterations=BAND_STAGE[1], **common)
     evaluations += net.info["iterations"]
     net.info.update(fit_time_s=time.perf_counter() - t0, iterations=evaluations)
-    net = _checked(net, "the fitted end network")
+    net = _checked(net, "the fitted end network", w)
     net.info.update(cache="miss", file_name=name)
     if name is not None:
         _FITTED[name] = net
@@ -885,10 +932,10 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     return net
 
 
-def _checked(net: EndNetwork, what: str) -> EndNetwork:
-    """``net`` with its passivity margin on the fit grid in ``info``; NumericalError if
-    it is not passive (below -1e-9)."""
-    margin = passivity_margin(net, 2 * np.pi * fit_frequencies())
+def _checked(net: EndNetwork, what: str, omega=None) -> EndNetwork:
+    """``net`` with its passivity margin on ``omega`` [rad/s] (default the fit grid) in
+    ``info``; NumericalError if it is not passive (below -1e-9)."""
+    margin = passivity_margin(net, 2 * np.pi * fit_frequencies() if omega is None else omega)
     if not margin >= -1e-9:
         raise NumericalError(f"{what} is not passive (margin {margin:.3g})")
     net.info["passivity_margin"] = margin

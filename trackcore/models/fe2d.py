@@ -15,7 +15,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..end_networks import MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, network_facts, with_end_networks
+from ..analytical import pinned_pinned_frequency
+from ..end_networks import (
+    MAX_NETWORK_DOFS,
+    fit_load_nodes,
+    fit_model_end_network,
+    network_facts,
+    with_end_networks,
+)
 from ..parameters import TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -97,5 +104,6 @@ def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) 
     loads = [2 * node for node in fit_load_nodes(mesh)]
     key = dict(model="fe2d", params=params.resolved(), n_sleepers=mesh.n_sleepers,
                elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads)
-    net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key)
+    net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key,
+                                pinned_pinned_hz=pinned_pinned_frequency(params))
     return with_end_networks(exact, net, (l0, l1, r0, r1), dict(end_network_key=key, end_network=network_facts(net)))

@@ -27,9 +27,22 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
-from ..end_networks import (MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, joined, network_facts,
-                            rail_ports, with_end_networks)
+from ..analytical import pinned_pinned_frequency
+from ..elements import (
+    assemble,
+    beam_dof_map,
+    timoshenko_beam_mass,
+    timoshenko_beam_stiffness,
+)
+from ..end_networks import (
+    MAX_NETWORK_DOFS,
+    fit_load_nodes,
+    fit_model_end_network,
+    joined,
+    network_facts,
+    rail_ports,
+    with_end_networks,
+)
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
@@ -339,7 +352,8 @@ def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model:
     parts, facts = [], {}
     for name, combination in RAIL_COMBINATIONS:
         net = fit_model_end_network(exact, loads, end_dofs, port_scale=params.sleeper_spacing,
-                                    key=dict(key, rail_combination=name), rail_combination=combination)
+                                    key=dict(key, rail_combination=name), rail_combination=combination,
+                                    pinned_pinned_hz=pinned_pinned_frequency(params))
         parts.append(net.through(rail_ports(combination)))
         facts[name] = network_facts(net)
     return with_end_networks(exact, joined(parts), end_dofs, dict(end_network_key=key, end_networks=facts))
