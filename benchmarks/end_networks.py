@@ -12,11 +12,13 @@ M, C, K with the networks), its reduced state space (what the FMUs step) and, wi
 h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
 size and the fit time (first build: the fit; then the cache), with the load average.
 
-Run:  python benchmarks/end_networks.py [--model fe2d] [--sleepers 9] [--elements 8] [--railpad-stiffness K] [--fmu] [--ship]
+Run:  python benchmarks/end_networks.py [--model fe2d] [--sleepers 9] [--elements 8] [--railpad-stiffness K]
+                                       [--sleeper-spacing L] [--fmu] [--ship]
 
-``--railpad-stiffness`` [N/m] (Table 1: 195e6) measures a refit: with other parameters the
-network is fitted on the first build (minutes; set ``TRACKCORE_CACHE`` to an empty folder
-to fit again).
+``--railpad-stiffness`` [N/m] (Table 1: 195e6) and ``--sleeper-spacing`` [m] (0.65) measure a
+refit: with other parameters the network is fitted on the first build (minutes; set
+``TRACKCORE_CACHE`` to an empty folder to fit again).  The band reported apart is
+890-1030 Hz moved with the track's pinned-pinned frequency (``end_networks.pinned_pinned_scale``).
 """
 from __future__ import annotations
 
@@ -42,9 +44,9 @@ EARLIER = [("absorbing ends, 31 sleepers (19.5 m), n = 16, frequency domain", "4
            ("network ends before, native FMU identified", "2.51 (510 Hz)", "3.29 (960 Hz)")]
 
 
-def errors(f, h, ref):
+def errors(f, h, ref, band=BAND):
     e = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
-    inside = (f >= BAND[0]) & (f <= BAND[1])
+    inside = (f >= band[0]) & (f <= band[1])
     i_in = np.flatnonzero(inside)[np.argmax(e[inside])]
     i_out = np.flatnonzero(~inside)[np.argmax(e[~inside])]
     return f"{100 * e[i_out]:.2f} ({f[i_out]:.0f} Hz)", f"{100 * e[i_in]:.2f} ({f[i_in]:.0f} Hz)"
@@ -101,12 +103,17 @@ def main(argv=None):
     ap.add_argument("--elements", type=int, default=8)
     ap.add_argument("--railpad-stiffness", type=float, default=None, metavar="K",
                     help="railpad stiffness k_p [N/m] (default: Table 1's)")
+    ap.add_argument("--sleeper-spacing", type=float, default=None, metavar="L",
+                    help="sleeper spacing L_s [m] (default: Table 1's)")
     ap.add_argument("--fmu", action="store_true", help="also export and identify a native FMU (minutes)")
     ap.add_argument("--ship", action="store_true",
                     help="copy the fitted networks into the package's shipped fits (maintainers, Table 1 parameters)")
     args = ap.parse_args(argv)
-    p = TrackParameters() if args.railpad_stiffness is None else \
-        TrackParameters().replace(railpad_stiffness=args.railpad_stiffness)
+    changed = {k: v for k, v in (("railpad_stiffness", args.railpad_stiffness),
+                                 ("sleeper_spacing", args.sleeper_spacing)) if v is not None}
+    p = TrackParameters().replace(**changed)
+    scale = end_networks.pinned_pinned_scale(analytical.pinned_pinned_frequency(p))
+    band = (BAND[0] * scale, BAND[1] * scale)
     if args.ship and p != TrackParameters():
         ap.error("--ship is for the Table 1 parameters")
     model = args.model
@@ -131,11 +138,12 @@ def main(argv=None):
             label = position if case is None else f"{case} loads, {position}"
             ref = _reference(model, p, f, opts, case, position)
             h = registry.build_system(model, p, load_position=position, **opts).receptance(f)
-            rows.append((f"network ends, full model, {label}", *errors(f, _driving_point(h, model, case), ref)))
+            rows.append((f"network ends, full model, {label}", *errors(f, _driving_point(h, model, case), ref, band)))
             t1 = time.perf_counter()
             ss = registry.state_space(model, p, load_position=position, **opts)
             h_ss = _driving_point(ss.frequency_response(f), model, case)
-            rows.append((f"network ends, reduced state space ({ss.n_states} states), {label}", *errors(f, h_ss, ref)))
+            rows.append((f"network ends, reduced state space ({ss.n_states} states), {label}",
+                         *errors(f, h_ss, ref, band)))
             print(f"state space ({label}): {ss.n_states} states in {time.perf_counter() - t1:.1f} s, slowest pole "
                   f"{ss.poles().real.max():.3g} 1/s")
     if args.fmu:
@@ -154,14 +162,14 @@ def main(argv=None):
                 keep = (fi >= 20) & (fi <= 2000)
                 ref = _reference(model, p, fi[keep], opts, case)
                 rows.append((f"network ends, native FMU identified (20 Hz - 2 kHz){'' if case is None else ', ' + case}",
-                             *errors(fi[keep], hi[keep], ref)))
+                             *errors(fi[keep], hi[keep], ref, band)))
                 print(f"FMU ({case or 'wheel force'}): identification {time.perf_counter() - t1:.1f} s (12 transient "
                       f"periods), periodicity error {res['periodicity_error']:.2g}")
             print(f"FMU export {t_export:.1f} s")
     w = max(len(r[0]) for r in rows + EARLIER)
     print(f"\nreference: {reference}")
-    print(f"{'case':<{w}} | {'max error outside 890-1030 Hz %':>32} | {'inside %':>18}")
-    for label, out, inside in (EARLIER if model == "fe2d" else []) + rows:
+    print(f"{'case':<{w}} | {f'max error outside {band[0]:.0f}-{band[1]:.0f} Hz %':>32} | {'inside %':>18}")
+    for label, out, inside in (EARLIER if model == "fe2d" and not changed else []) + rows:
         print(f"{label:<{w}} | {out:>32} | {inside:>18}")
 
 
