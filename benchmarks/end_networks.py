@@ -107,15 +107,13 @@ def main(argv=None):
                     help="sleeper spacing L_s [m] (default: Table 1's)")
     ap.add_argument("--fmu", action="store_true", help="also export and identify a native FMU (minutes)")
     ap.add_argument("--ship", action="store_true",
-                    help="copy the fitted networks into the package's shipped fits (maintainers, Table 1 parameters)")
+                    help="copy the fitted networks into the package's shipped fits (maintainers)")
     args = ap.parse_args(argv)
     changed = {k: v for k, v in (("railpad_stiffness", args.railpad_stiffness),
                                  ("sleeper_spacing", args.sleeper_spacing)) if v is not None}
     p = TrackParameters().replace(**changed)
     scale = end_networks.pinned_pinned_scale(analytical.pinned_pinned_frequency(p))
     band = (BAND[0] * scale, BAND[1] * scale)
-    if args.ship and p != TrackParameters():
-        ap.error("--ship is for the Table 1 parameters")
     model = args.model
     opts = dict(n_sleepers=args.sleepers, elements_per_span=args.elements, ends="semi_infinite_network")
     f = log_frequencies()

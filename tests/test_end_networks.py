@@ -156,7 +156,7 @@ def test_shipped_networks_of_this_fit_decay_when_held(shipped_network_files):
         if any(f"FIT_VERSION {v}" in net.info.get("provenance", "") for v in en.DECAY_BOUND_VERSIONS):
             assert np.all(_held_port_decay(net) > 0.99 * en.SLOWEST_RATE * _decay_allowance(net, band_low)), path
             checked += 1
-    assert checked >= 3
+    assert checked >= 4
 
 
 def test_saved_network_loads_identically(tmp_path):
@@ -317,11 +317,14 @@ def short_model():
 
 def test_short_model_uses_the_shipped_network(short_model):
     """The short model's networks come with the package (no fit at build time) and pass
-    the passivity check on loading; so do the short Models 3-4's two per end."""
+    the passivity check on loading; so do the short Models 3-4's two per end, and Model
+    2's with 0.6 m sleeper spacing."""
     info = short_model.info["end_network"]
     assert info["cache"] == "shipped"
     assert info["passivity_margin"] > -1e-9
     assert short_model.info["n_network_dofs"] <= 2 * (en.NETWORK_DOFS + en.BAND_BRANCHES)
+    spaced = registry.build_system("fe2d", TrackParameters().replace(sleeper_spacing=0.6), **SHORT)
+    assert spaced.info["end_network"]["cache"] == "shipped"          # Model 2 with 0.6 m sleeper spacing
     for model in THREE_D:
         system = registry.build_system(model, TrackParameters(), **SHORT)
         nets = system.info["end_networks"]
@@ -344,6 +347,24 @@ def test_short_model_matches_the_infinite_track(short_model, paper_grid):
         ref = analytical.discrete_receptance(p, paper_grid, position)
         err = np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
         assert err.max() < 0.03, (position, paper_grid[err.argmax()], err.max())
+
+
+def test_short_model_with_other_sleeper_spacing_matches_outside_its_band(paper_grid):
+    """Model 2 with 0.6 m sleeper spacing (its shipped network, fitted by
+    fit_model_end_network with the pinned-pinned bands moved to its 1070.6 Hz), 9 sleepers:
+    |H| against the exact discrete analytical receptance on the paper's grid within 3 %
+    outside its pinned-pinned band (890-1030 Hz x 1070.6 / 942.3), above a sleeper and at
+    mid-span.  Inside it the network misses 3 % (5.5 % at 1071 Hz, docs/end_networks.md)."""
+    p = TrackParameters().replace(sleeper_spacing=0.6)
+    scale = en.pinned_pinned_scale(analytical.pinned_pinned_frequency(p))
+    outside = (paper_grid < 890.0 * scale) | (paper_grid > 1030.0 * scale)
+    for position in ("sleeper", "midspan"):
+        sys_ = registry.build_system("fe2d", p, load_position=position, **SHORT)
+        assert sys_.info["end_network"]["cache"] == "shipped"
+        h = sys_.receptance(paper_grid)[:, 0, 0]
+        ref = analytical.discrete_receptance(p, paper_grid, position)
+        err = (np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref))[outside]
+        assert err.max() < 0.03, (position, paper_grid[outside][err.argmax()], err.max())
 
 
 @pytest.mark.slow

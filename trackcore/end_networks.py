@@ -22,7 +22,8 @@ driving-point receptance it causes, pruned to ``max_dofs`` internal dofs, then l
 squares on the exact receptance error with minimax (Lawson) rounds and bounded branch
 relaxation rates.  Two rails (Models 3-4): one network per rail combination
 (:func:`rail_ports`, :meth:`EndNetwork.through`, :func:`joined`).  The networks of the
-Table 1 parameters are shipped in ``end_network_fits/``.  Derivation, choices and
+Table 1 parameters (and Model 2's with 0.6 m sleeper spacing) are shipped in
+``end_network_fits/``.  Derivation, choices and
 measurements: ``docs/end_networks.md``.
 """
 from __future__ import annotations
@@ -86,8 +87,8 @@ FIT_VERSION = "end-network-5"
 #: The fit versions with the decay bound of :class:`_BranchRates` (5: the pinned-pinned
 #: bands move with the track's pinned-pinned frequency; the same fit for Table 1's).
 DECAY_BOUND_VERSIONS = ("end-network-4", "end-network-5")
-#: Networks fitted for the Table 1 parameters, shipped with the package (same file names
-#: as the cache: the fit's key).
+#: Networks fitted for the Table 1 parameters (and Model 2's with 0.6 m sleeper spacing),
+#: shipped with the package (file names: the fit's key).
 SHIPPED_FITS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "end_network_fits")
 
 #: Networks fitted in this process, by cache key.
