@@ -7,6 +7,9 @@ network's closed form; the exact discrete analytical receptance
 (trackcore.analytical.discrete_receptance) of the infinite track."""
 from __future__ import annotations
 
+import os
+import warnings
+
 import numpy as np
 import pytest
 
@@ -331,6 +334,48 @@ def test_short_model_uses_the_shipped_network(short_model):
         assert sorted(nets) == ["antisymmetric", "symmetric"]
         assert all(v["cache"] == "shipped" and v["passivity_margin"] > -1e-9 for v in nets.values())
         assert system.info["n_network_dofs"] <= 4 * (en.NETWORK_DOFS + en.BAND_BRANCHES)
+
+
+def test_nearly_undamped_mode_after_a_fit_is_reported():
+    """slowest_band_mode of the short Model 2 with its shipped networks is an eigenvalue of
+    K + s C + s^2 M (its smallest singular value there < 1e-10 of the largest) and agrees
+    with the eigenvalues of the mass-normalised first-order form (Cholesky of the scaled
+    M, an independent route) to 1e-8; it lies near 933 Hz, decaying at about 1 1/s.
+    with_end_networks(check_modes=True) stores it without a warning; with one more branch
+    of 1e-9 N s/m dashpots, weakly coupled (1e3 N/m at 500 Hz), it warns and names the
+    mode's frequency."""
+    exact = registry.build_system("fe2d", TrackParameters(), **dict(SHORT, ends="semi_infinite"))
+    shipped = registry.build_system("fe2d", TrackParameters(), **SHORT)
+    hz, decay = en.slowest_band_mode(shipped)
+    m, c, k = (a.toarray() for a in (shipped.mass, shipped.damping, shipped.stiffness))
+    lam = -decay + 2j * np.pi * hz
+    sv = np.linalg.svd(k + lam * c + lam**2 * m, compute_uv=False)
+    assert sv[-1] < 1e-10 * sv[0]
+    d = 1 / np.sqrt(np.diag(m))
+    li = np.linalg.inv(np.linalg.cholesky(d[:, None] * m * d[None, :]))
+    kn, cn = (li @ (d[:, None] * a * d[None, :]) @ li.T for a in (k, c))
+    n = m.shape[0]
+    mu = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)], [-kn, -cn]]))
+    f = mu.imag / (2 * np.pi)
+    band = (f >= en.FIT_BAND[0]) & (f <= en.FIT_BAND[1])
+    assert decay == pytest.approx(-mu.real[band].max(), rel=1e-8)
+    assert hz == pytest.approx(f[band][np.argmax(mu.real[band])], rel=1e-9)
+    assert 900.0 < hz < 960.0 and 0.1 < decay < 10.0
+    right = en.load_network(os.path.join(en.SHIPPED_FITS, en.fit_file_name(shipped.info["end_network_key"],
+                                                                            shipped=True)))
+    ends = exact.boundary[0].dofs
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ok = en.with_end_networks(exact, right, ends, {}, check_modes=True)
+    assert ok.info["slowest_band_mode"] == pytest.approx((hz, decay))
+    ka, om = 1e3, 2 * np.pi * 500.0
+    ringing = en.EndNetwork(np.vstack([right.directions, [1.0, 0.0]]), np.r_[right.coupling_stiffness, ka],
+                            np.r_[right.coupling_damping, 1e-9], np.r_[right.mass, ka / om**2],
+                            np.r_[right.ground_stiffness, 0.0], np.r_[right.ground_damping, 1e-9],
+                            right.port_stiffness, right.port_damping, right.port_mass)
+    with pytest.warns(RuntimeWarning, match="nearly undamped mode at 50"):
+        bad = en.with_end_networks(exact, ringing, ends, {}, check_modes=True)
+    assert bad.info["slowest_band_mode"][1] < en.UNDAMPED_DECAY
 
 
 @pytest.mark.slow

@@ -32,6 +32,7 @@ import hashlib
 import json
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,7 +45,7 @@ from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
 __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
-           "with_end_networks", "fit_load_nodes", "network_facts",
+           "with_end_networks", "slowest_band_mode", "fit_load_nodes", "network_facts", "UNDAMPED_DECAY",
            "fit_frequencies", "model_fit_data", "rail_ports", "pinned_pinned_scale", "FIT_BAND", "PINNED_PINNED_BAND",
            "DENSE_RESONANCE_BAND", "DECAY_BOUND_VERSIONS", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
@@ -90,6 +91,13 @@ DECAY_BOUND_VERSIONS = ("end-network-4", "end-network-5")
 #: Networks fitted for the Table 1 parameters (and Model 2's with 0.6 m sleeper spacing),
 #: shipped with the package (file names: the fit's key).
 SHIPPED_FITS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "end_network_fits")
+
+#: Decay rate [1/s] below which a mode (in FIT_BAND) of a model with freshly fitted networks
+#: counts as nearly undamped, a time constant above 100 s: its build warns
+#: (:func:`with_end_networks`).
+UNDAMPED_DECAY = 0.01
+#: Largest model (dofs) whose modes are checked after a fresh fit (dense eigenvalues).
+MODE_CHECK_DOFS = 3000
 
 #: Networks fitted in this process, by cache key.
 _FITTED: dict[str, "EndNetwork"] = {}
@@ -299,11 +307,33 @@ def network_facts(net: EndNetwork) -> dict:
     return {k: v for k, v in net.info.items() if isinstance(v, (int, float, str))}
 
 
-def with_end_networks(exact: SecondOrderSystem, right: EndNetwork, end_dofs, info: dict) -> SecondOrderSystem:
+def slowest_band_mode(system: SecondOrderSystem, band_hz=FIT_BAND) -> tuple[float, float]:
+    """(frequency [Hz], decay rate [1/s]) of the least decaying oscillatory mode of the
+    viscous ``system`` (M, C, K) whose frequency lies in ``band_hz`` [Hz]; (nan, nan) when
+    none does.  Dense eigenvalues of the first-order form: small models only (seconds at
+    10^3 dofs)."""
+    m, c, k = (a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
+               for a in (system.mass, system.damping, system.stiffness))
+    n = m.shape[0]
+    lam = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)],
+                                      [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]]))
+    f = lam.imag / (2 * np.pi)
+    pick = (f >= band_hz[0]) & (f <= band_hz[1])
+    if not pick.any():
+        return float("nan"), float("nan")
+    i = int(np.argmax(lam.real[pick]))
+    return float(f[pick][i]), float(-lam.real[pick][i])
+
+
+def with_end_networks(exact: SecondOrderSystem, right: EndNetwork, end_dofs, info: dict, *,
+                      check_modes: bool = False) -> SecondOrderSystem:
     """The model ``exact`` (built with ``ends="semi_infinite"``) with the network ``right``
     at its last end dofs and its mirror image (theta reversed) at its first, instead of
     the exact ends: ``end_dofs`` (first end's k, last end's k), the networks' internal
-    dofs appended; ``info`` added to the system's."""
+    dofs appended; ``info`` added to the system's.  ``check_modes`` (after a fresh fit):
+    ``info["slowest_band_mode"]`` = (Hz, 1/s) of :func:`slowest_band_mode`, and a
+    RuntimeWarning when it decays slower than :data:`UNDAMPED_DECAY` (a fit can leave a
+    nearly undamped coupled mode, unfit for the time domain: ``docs/end_networks.md``)."""
     k = right.n_ports
     left = right.mirrored(np.tile([1.0, -1.0], k // 2))
     end_dofs = np.asarray(end_dofs)
@@ -312,11 +342,19 @@ def with_end_networks(exact: SecondOrderSystem, right: EndNetwork, end_dofs, inf
     b = np.vstack([exact.input_matrix, np.zeros((extra, exact.input_matrix.shape[1]))])
     c = np.hstack([exact.output_matrix, np.zeros((exact.output_matrix.shape[0], extra))])
     kh = exact.hysteretic_stiffness
-    return SecondOrderSystem(
+    system = SecondOrderSystem(
         mass=mass, damping=damping, stiffness=stiffness,
         hysteretic_stiffness=None if kh is None else sp.block_diag([kh, sp.csr_matrix((extra, extra))]).tocsr(),
         input_matrix=b, output_matrix=c, input_names=exact.input_names, output_names=exact.output_names,
         info=dict(exact.info, ends="semi_infinite_network", n_network_dofs=extra, **info))
+    if check_modes and kh is None and system.n_dofs <= MODE_CHECK_DOFS:
+        hz, decay = slowest_band_mode(system)
+        system.info["slowest_band_mode"] = (hz, decay)
+        if decay < UNDAMPED_DECAY:
+            warnings.warn(f"the model with its freshly fitted end networks has a nearly undamped mode at {hz:.1f} Hz "
+                          f"(decay {decay:.3g} 1/s, time constant {1 / decay:.3g} s): unfit for time-domain use "
+                          "(docs/end_networks.md)", RuntimeWarning, stacklevel=2)
+    return system
 
 
 # ---------------------------------------------------------------------------- fitting

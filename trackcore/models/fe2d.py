@@ -106,4 +106,5 @@ def _with_end_networks(params: TrackParameters, absorbing_end_factors, options) 
                elements_per_span=mesh.elements_per_span, rail_element=mesh.rail_element, loads=loads)
     net = fit_model_end_network(exact, loads, (l0, l1, r0, r1), port_scale=params.sleeper_spacing, key=key,
                                 pinned_pinned_hz=pinned_pinned_frequency(params))
-    return with_end_networks(exact, net, (l0, l1, r0, r1), dict(end_network_key=key, end_network=network_facts(net)))
+    return with_end_networks(exact, net, (l0, l1, r0, r1), dict(end_network_key=key, end_network=network_facts(net)),
+                             check_modes=net.info.get("cache") == "miss")

@@ -356,7 +356,8 @@ def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model:
                                     pinned_pinned_hz=pinned_pinned_frequency(params))
         parts.append(net.through(rail_ports(combination)))
         facts[name] = network_facts(net)
-    return with_end_networks(exact, joined(parts), end_dofs, dict(end_network_key=key, end_networks=facts))
+    return with_end_networks(exact, joined(parts), end_dofs, dict(end_network_key=key, end_networks=facts),
+                             check_modes=any(f.get("cache") == "miss" for f in facts.values()))
 
 
 def build_rigid_sleeper(params: TrackParameters, **options) -> SecondOrderSystem:
