@@ -39,8 +39,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .analytical import pinned_pinned_frequency
 from .linalg import single_blas_thread
-from .parameters import NumericalError, ParameterError
+from .parameters import NumericalError, ParameterError, TrackParameters
 from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
@@ -54,9 +55,9 @@ __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "
 #: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
 FIT_BAND = (5.0, 3000.0)
 #: Band [Hz] of the dense fit grid (the track's pinned-pinned band, where the end stiffness
-#: has its stop-band edges), for Table 1's pinned-pinned frequency
-#: (:data:`TABLE1_PINNED_PINNED_HZ`); this band, DENSE_RESONANCE_BAND and BAND_BRANCH_HZ move
-#: with a track's own pinned-pinned frequency (:func:`pinned_pinned_scale`).
+#: has its stop-band edges), for Table 1's pinned-pinned frequency (942.3 Hz); this band,
+#: DENSE_RESONANCE_BAND and BAND_BRANCH_HZ move with a track's own pinned-pinned frequency
+#: (:func:`pinned_pinned_scale`).
 PINNED_PINNED_BAND = (860.0, 1100.0)
 #: Band [Hz] of the dictionary's dense resonance grid (Table 1's pinned-pinned frequency).
 DENSE_RESONANCE_BAND = (880.0, 1060.0)
@@ -104,10 +105,6 @@ _FITTED: dict[str, "EndNetwork"] = {}
 
 
 def _table1_pinned_pinned_hz() -> float:
-    from .analytical import (
-        pinned_pinned_frequency,  # here: analytical imports much of the package
-    )
-    from .parameters import TrackParameters
     return pinned_pinned_frequency(TrackParameters())
 
 

@@ -16,13 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..analytical import pinned_pinned_frequency
-from ..end_networks import (
-    MAX_NETWORK_DOFS,
-    fit_load_nodes,
-    fit_model_end_network,
-    network_facts,
-    with_end_networks,
-)
+from ..end_networks import MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, network_facts, with_end_networks
 from ..parameters import TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends

@@ -28,21 +28,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..analytical import pinned_pinned_frequency
-from ..elements import (
-    assemble,
-    beam_dof_map,
-    timoshenko_beam_mass,
-    timoshenko_beam_stiffness,
-)
-from ..end_networks import (
-    MAX_NETWORK_DOFS,
-    fit_load_nodes,
-    fit_model_end_network,
-    joined,
-    network_facts,
-    rail_ports,
-    with_end_networks,
-)
+from ..elements import assemble, beam_dof_map, timoshenko_beam_mass, timoshenko_beam_stiffness
+from ..end_networks import (MAX_NETWORK_DOFS, fit_load_nodes, fit_model_end_network, joined, network_facts,
+                            rail_ports, with_end_networks)
 from ..parameters import ModelOption, ParameterError, TrackParameters, table2_inputs
 from ..system import SecondOrderSystem
 from ..track_ends import model_ends
