@@ -10,7 +10,8 @@ Prints the largest magnitude error |(|H| - |H_an|)| / |H_an| on the paper's 400 
 M, C, K with the networks), its reduced state space (what the FMUs step) and, with
 ``--fmu``, a native FMU exported and identified through fmpy (20 Hz - 2 kHz, multisine,
 h = 2e-5 s, 12 transient periods of 0.2 s); beside the earlier figures of the free/absorbing ends.  Also the network
-size and the fit time (first build: the fit; then the cache), with the load average.
+size and the fit time (first build: the fit; then the cache), the least decaying mode of the
+model with its networks (``end_networks.slowest_band_mode``), with the load average.
 
 Run:  python benchmarks/end_networks.py [--model fe2d] [--sleepers 9] [--elements 8] [--railpad-stiffness K]
                                        [--sleeper-spacing L] [--fmu] [--ship]
@@ -128,6 +129,9 @@ def main(argv=None):
     for name, net in _networks(system):
         print(f"  {name or 'end'} network: {net['n_internal']} dofs per end, fit {net.get('fit_time_s', float('nan')):.1f} s "
               f"(cache {net.get('cache')}), passivity margin {net['passivity_margin']:.2g}")
+    hz, decay = end_networks.slowest_band_mode(system)
+    print(f"  least decaying mode of the model with its networks (5 Hz - 3 kHz): {hz:.1f} Hz, {decay:.3g} 1/s "
+          f"(a build that fits warns below {end_networks.UNDAMPED_DECAY:g} 1/s)")
     if args.ship:
         _ship(system, model)
     reference = "analytical discrete receptance" if model == "fe2d" else "infinite FE track (ends='semi_infinite')"
