@@ -378,6 +378,24 @@ def test_nearly_undamped_mode_after_a_fit_is_reported():
     assert bad.info["slowest_band_mode"][1] < en.UNDAMPED_DECAY
 
 
+def test_a_network_fitted_earlier_in_this_process_is_not_checked_again():
+    """A network this process fitted ('miss', whose build checked its modes) comes back from
+    the process cache marked 'process', so a second build does not repeat the mode check."""
+    exact = registry.build_system("fe2d", TrackParameters(), **dict(SHORT, ends="semi_infinite"))
+    shipped = registry.build_system("fe2d", TrackParameters(), **SHORT)
+    key = dict(shipped.info["end_network_key"], test="process cache")
+    net = en.load_network(os.path.join(en.SHIPPED_FITS, en.fit_file_name(shipped.info["end_network_key"],
+                                                                          shipped=True)))
+    net.info["cache"] = "miss"
+    name = en.fit_file_name(key)
+    en._FITTED[name] = net
+    try:
+        again = en.fit_model_end_network(exact, [0], exact.boundary[0].dofs, port_scale=0.65, key=key)
+    finally:
+        del en._FITTED[name]
+    assert again is net and again.info["cache"] == "process"
+
+
 @pytest.mark.slow
 def test_short_model_matches_the_infinite_track(short_model, paper_grid):
     """9 sleepers, the default mesh, fitted passive ends: |H| against the exact discrete

@@ -312,8 +312,8 @@ def slowest_band_mode(system: SecondOrderSystem, band_hz=FIT_BAND) -> tuple[floa
     m, c, k = (a.toarray() if sp.issparse(a) else np.asarray(a, dtype=float)
                for a in (system.mass, system.damping, system.stiffness))
     n = m.shape[0]
-    lam = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)],
-                                      [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]]))
+    mk_mc = np.linalg.solve(m, np.hstack([k, c]))                 # M^-1 K, M^-1 C with one factorisation
+    lam = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)], [-mk_mc[:, :n], -mk_mc[:, n:]]]))
     f = lam.imag / (2 * np.pi)
     pick = (f >= band_hz[0]) & (f <= band_hz[1])
     if not pick.any():
@@ -923,14 +923,19 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     the band resonances are dense (:func:`pinned_pinned_scale`; default Table 1's).
     Per ``key`` (JSON-able: what determines the fit) taken from this process, the shipped
     networks (:data:`SHIPPED_FITS`) or the disk cache (``$TRACKCORE_CACHE`` or
-    ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached."""
+    ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached;
+    ``info["cache"]`` says which ('shipped', 'hit', 'miss'; 'process' for a network this
+    process fitted earlier)."""
     if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
         raise ParameterError("fit_model_end_network needs the system with exactly its two semi-infinite ends "
                              "as boundary terms on end_dofs")
     name = None if key is None else fit_file_name(key, max_dofs)
     if name is not None:
         if name in _FITTED:
-            return _FITTED[name]
+            net = _FITTED[name]
+            if net.info.get("cache") == "miss":          # fitted earlier in this process: checked then
+                net.info["cache"] = "process"
+            return net
         shipped = fit_file_name(key, max_dofs, shipped=True)
         for folder, file, origin in ((SHIPPED_FITS, shipped, "shipped"), (cache_directory(), name, "hit")):
             path = os.path.join(folder, file) if folder else None
@@ -968,10 +973,10 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     return net
 
 
-def _checked(net: EndNetwork, what: str, omega=None) -> EndNetwork:
-    """``net`` with its passivity margin on ``omega`` [rad/s] (default the fit grid) in
-    ``info``; NumericalError if it is not passive (below -1e-9)."""
-    margin = passivity_margin(net, 2 * np.pi * fit_frequencies() if omega is None else omega)
+def _checked(net: EndNetwork, what: str, omega) -> EndNetwork:
+    """``net`` with its passivity margin on ``omega`` [rad/s] (its fit grid) in ``info``;
+    NumericalError if it is not passive (below -1e-9)."""
+    margin = passivity_margin(net, omega)
     if not margin >= -1e-9:
         raise NumericalError(f"{what} is not passive (margin {margin:.3g})")
     net.info["passivity_margin"] = margin

@@ -338,10 +338,11 @@ def _with_end_networks(params: TrackParameters, sleeper: SleeperMatrices, model:
     mid-span load nodes under loads of that symmetry."""
     exact, loads, end_dofs, key = _end_fit_inputs(params, sleeper, model, extra_info, rail_options)
     parts, facts = [], {}
+    f_pp = pinned_pinned_frequency(params)
     for name, combination in RAIL_COMBINATIONS:
         net = fit_model_end_network(exact, loads, end_dofs, port_scale=params.sleeper_spacing,
                                     key=dict(key, rail_combination=name), rail_combination=combination,
-                                    pinned_pinned_hz=pinned_pinned_frequency(params))
+                                    pinned_pinned_hz=f_pp)
         parts.append(net.through(rail_ports(combination)))
         facts[name] = network_facts(net)
     return with_end_networks(exact, joined(parts), end_dofs, dict(end_network_key=key, end_networks=facts),
