@@ -47,6 +47,9 @@ ROOT = Path(__file__).resolve().parent
 PACKAGE = ROOT / "trackcore"
 SCRIPTS = ROOT / "fmus"
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+#: The package data of pyproject.toml ([tool.setuptools.package-data]), relative to the
+#: package: the FMUs carry it with the sources (the shipped end networks above all).
+PACKAGE_DATA = ("end_network_fits/*.npz", "export/c/*.c", "export/c/*.h", "export/c/fmi/*.h", "export/c/fmi/*.txt")
 #: How to use the FMUs; written into every FMU as documentation/index.html.
 USAGE = """\
 trackcore FMUs -- FMI 2.0 co-simulation (pythonfmu), linux64 and win64 binaries.
@@ -90,11 +93,20 @@ Windows (not tested here): that Python's folder (python3.dll, python3X.dll) on P
 PYTHONHOME / PYTHONPATH as above.  Several trackcore FMUs can run in one process.
 """
 
+def package_files(package: Path = PACKAGE) -> list[Path]:
+    """The files an installed trackcore holds: its Python sources and the package data
+    pyproject.toml declares (the shipped end networks, the C sources of the export)."""
+    files = set(package.rglob("*.py"))
+    for pattern in PACKAGE_DATA:
+        files.update(f for f in package.glob(pattern) if f.is_file())
+    return sorted(files)
+
+
 def bundle_name(package: Path = PACKAGE) -> str:
     """``trackcore_<hash>``: the package name under which the FMUs carry trackcore, a
-    hash of the package's Python sources (paths and contents)."""
+    hash of the package's files (:func:`package_files`: paths and contents)."""
     digest = hashlib.sha256()
-    for f in sorted(package.rglob("*.py")):
+    for f in package_files(package):
         digest.update(f.relative_to(package).as_posix().encode())
         digest.update(b"\0")
         digest.update(f.read_bytes())
@@ -107,11 +119,11 @@ BUNDLE_MARKER = '_BUNDLE = "trackcore"'
 
 def stage_bundle(staging: Path, package: Path = PACKAGE) -> list[Path]:
     """Write the resources every FMU carries into ``staging``; return their paths: the
-    renamed package copy and requirements.txt (and write documentation/index.html,
+    renamed package copy (:func:`package_files`) and requirements.txt (and write documentation/index.html,
     the FMUs' documentation folder, from :data:`USAGE`)."""
     name = bundle_name(package)
     dest = staging / name
-    for f in sorted(package.rglob("*.py")):
+    for f in package_files(package):
         target = dest / f.relative_to(package)
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, target)

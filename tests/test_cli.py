@@ -9,6 +9,7 @@ against the analytical solutions in the model tests.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -194,6 +195,10 @@ def test_models_lists_the_registry(capsys):
     (["receptance", "fe3d_ballast", "--option", "n_sleepers=1001", "footprint_elements=32"], "dofs and ~"),
     (["receptance", "two_dof", "--csv", "no/such/folder/x.csv"], "no/such/folder"),
     (["receptance", "analytical_discrete", "--param", "rail_second_moment=1e-9"], "rail_second_moment"),
+    (["fit-ends", "two_dof"], "two_dof"),
+    (["fit-ends", "fe2d", "--option", "ends=free"], "ends=free"),
+    (["fit-ends", "fe3d_ballast", "--option", "n_sleepers=9"], "Model 5"),
+    (["fit-ends", "fe2d", "--param", "railpad_stiffness=-1"], "railpad_stiffness"),
 ])
 def test_misuse_gives_one_line_and_status_2(argv, needle, capsys, tmp_path, monkeypatch):
     """Each misuse: exit status 2, nothing on stdout, exactly one stderr line that
@@ -205,6 +210,26 @@ def test_misuse_gives_one_line_and_status_2(argv, needle, capsys, tmp_path, monk
     assert len(lines) == 1, captured.err
     assert needle in lines[0] and lines[0].startswith("trackcore: error:")
     assert captured.out == ""
+
+
+def test_fit_ends_reports_a_shipped_network(capsys):
+    """Table 1's Model 2, 9 sleepers: the shipped network (no fit), its least decaying
+    mode (reference: slowest_band_mode of the model built here) and its |H| error against
+    the exact semi-infinite ends, each load position outside and inside the band: within
+    the 3 % the shipped networks meet (docs/end_networks.md)."""
+    from trackcore import end_networks
+
+    assert main(["fit-ends", "fe2d", "--option", "n_sleepers=9"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "shipped with trackcore" in out[0] and "fe2d end network" in out[0]
+    system = registry.build_system("fe2d", TrackParameters(), n_sleepers=9, ends="semi_infinite_network")
+    hz, decay = end_networks.slowest_band_mode(system)
+    assert f"{hz:.1f} Hz, decay rate {decay:.3g} 1/s" in out[1]
+    rows = [line for line in out if line.startswith("  load ")]
+    assert len(rows) == 2
+    for row in rows:
+        outside, inside = (float(x) for x in re.findall(r"([0-9.]+) %", row))
+        assert 0 < outside < 3 and 0 < inside < 3, row
 
 
 def _console_script() -> list[str]:

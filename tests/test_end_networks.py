@@ -396,6 +396,22 @@ def test_a_network_fitted_earlier_in_this_process_is_not_checked_again():
     assert again is net and again.info["cache"] == "process"
 
 
+def test_a_fit_refused_here_names_what_is_missing(tmp_path, monkeypatch):
+    """Inside fits_refused (the FMUs' initialisation) a network found nowhere raises
+    NetworkNotFittedError at once, naming the changed parameter, the cache folder and the
+    caller's advice; a shipped network still loads there; outside it nothing is refused."""
+    monkeypatch.setenv("TRACKCORE_CACHE", str(tmp_path))
+    p = TrackParameters(railpad_stiffness=3.0e8)
+    with en.fits_refused("ADVICE"):
+        assert registry.build_system("fe2d", TrackParameters(), **SHORT).info["end_network"]["cache"] == "shipped"
+        with pytest.raises(en.NetworkNotFittedError) as err:
+            registry.build_system("fe2d", p, **SHORT)
+    text = str(err.value)
+    assert "railpad_stiffness=300000000.0" in text and str(tmp_path) in text and text.endswith("ADVICE")
+    assert isinstance(err.value, ParameterError) and en._REFUSAL.get() is None
+    assert not list(tmp_path.iterdir())
+
+
 @pytest.mark.slow
 def test_short_model_matches_the_infinite_track(short_model, paper_grid):
     """9 sleepers, the default mesh, fitted passive ends: |H| against the exact discrete

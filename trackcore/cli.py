@@ -10,6 +10,7 @@ and :func:`trackcore.export.export_model`; there is no physics here.
                          [--param NAME=VALUE ...] [--option NAME=VALUE ...]
                          [--csv FILE] [--plot FILE.png]
     trackcore study NAME|all --out DIR
+    trackcore fit-ends MODEL [--param NAME=VALUE ...] [--option NAME=VALUE ...]
     trackcore impact MODEL --speed V [--irregularity KIND --irr NAME=VALUE ...]
                      [--param NAME=VALUE ...] [--option NAME=VALUE ...]
                      [--load-position sleeper|midspan] [--duration T] [--time-step H]
@@ -24,6 +25,13 @@ parameter and option fixed at the values given; progress and the timings go to s
 With ``--wheel-on-track`` the FMU holds the wheel, its Hertz contact and a built-in
 irregularity as well (inputs vehicle_force [N] and irregularity [m]); ``--param`` then
 also takes the wheel-on-track FMU's wheel, contact, speed and time_step parameters.
+
+``fit-ends`` finds or fits the passive end networks of a model with
+``ends=semi_infinite_network`` (Models 2-4) for the parameters and mesh given, writes a
+new fit to the cache folder ($TRACKCORE_CACHE or ~/.cache/trackcore, where builds and the
+pythonfmu FMUs look for it; a fit takes tens of minutes, its stages go to stderr) and
+reports the network, the least decaying mode of the model with it and its receptance
+error against the exact semi-infinite ends.
 
 Misuse (unknown model, parameter, option, study, load case or platform; a value outside
 its range; a problem too large for the machine; an unwritable or unsupported output
@@ -40,6 +48,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from . import registry
 from ._version import __version__
@@ -131,6 +141,17 @@ def _parser() -> _Parser:
     s.add_argument("name", metavar="NAME", help="a study (table3, table4, figure5, ...; a wrong name lists them) "
                                                 "or 'all'")
     s.add_argument("--out", metavar="DIR", required=True, help="output folder (created if missing)")
+
+    n = sub.add_parser("fit-ends", help="fit (or find) the passive end networks of a model (ends=semi_infinite_network)",
+                       description="Find the end networks of a short model with ends=semi_infinite_network "
+                                   "(Models 2-4) for these parameters and mesh, or fit them (tens of minutes) "
+                                   "into the cache folder, where builds and FMUs find them; report their fit, "
+                                   "the least decaying mode and the receptance error against the exact ends.")
+    n.add_argument("model", metavar="MODEL", help="fe2d, fe3d_rigid_sleeper or fe3d_flexible_sleeper")
+    n.add_argument("--param", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="track parameter in SI units (see `trackcore parameters`)")
+    n.add_argument("--option", action="extend", nargs="+", metavar="NAME=VALUE", default=[],
+                   help="model option, e.g. n_sleepers=9 (ends is semi_infinite_network)")
 
     e = sub.add_parser("export", help="write a native (compiled C) FMI co-simulation FMU of a model",
                        description="Build and reduce a system model with fixed parameters and write a "
@@ -377,8 +398,54 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_fit_ends(args) -> int:
+    from . import end_networks
+    from .analytical import pinned_pinned_frequency
+    from .studies.common import PINNED_PINNED_BAND_HZ
+
+    spec = registry.get_model(args.model)
+    options = _pairs(args.option, "--option")
+    if options.setdefault("ends", "semi_infinite_network") != "semi_infinite_network":
+        raise UsageError(f"fit-ends fits ends=semi_infinite_network, got --option ends={options['ends']}")
+    if "ends" not in spec.options:
+        raise UsageError(f"model {spec.name} has no track ends to fit (Models 2-4 have: fe2d, "
+                         "fe3d_rigid_sleeper, fe3d_flexible_sleeper)")
+    params = TrackParameters().replace(**_pairs(args.param, "--param"))
+    t0 = time.perf_counter()
+    with end_networks.fit_progress(lambda m: _progress(f"[{time.perf_counter() - t0:6.1f} s] {m}")):
+        system = registry.build_system(spec.name, params, **options)
+    networks = system.info.get("end_networks") or {"": system.info["end_network"]}
+    folder = end_networks.cache_directory()
+    origins = {"shipped": "shipped with trackcore", "hit": f"read from the cache folder {folder}",
+               "miss": f"fitted now and written to the cache folder {folder}"}
+    for name, facts in networks.items():
+        print(f"{spec.name} {name + ' ' if name else ''}end network: {facts['n_internal']} internal dofs, "
+              f"{origins.get(facts.get('cache'), facts.get('cache'))}; largest error on its fit grid "
+              f"{100 * facts['largest_fit_error']:.2f} %, passivity margin {facts['passivity_margin']:.2g}")
+    hz, decay = system.info.get("slowest_band_mode") or end_networks.slowest_band_mode(system)
+    print(f"least decaying mode {end_networks.FIT_BAND[0]:g} Hz - {end_networks.FIT_BAND[1]:g} Hz: {hz:.1f} Hz, "
+          f"decay rate {decay:.3g} 1/s" + ("  (nearly undamped: unfit for the time domain)"
+                                           if decay < end_networks.UNDAMPED_DECAY else ""))
+    f = log_frequencies()
+    scale = end_networks.pinned_pinned_scale(pinned_pinned_frequency(params))
+    lo, hi = (scale * b for b in PINNED_PINNED_BAND_HZ)
+    inside = (f >= lo) & (f <= hi)
+    print(f"|H| error against the exact semi-infinite ends (ends=semi_infinite), {f.size} frequencies "
+          f"{f[0]:g} Hz - {f[-1]:g} Hz, outside / inside {lo:.0f} - {hi:.0f} Hz:")
+    for case in spec.load_cases:
+        for position in ("sleeper", "midspan"):
+            run = dict(options, load_position=position)
+            h = registry.receptance(spec.name, params, f, load_case=case, **run)
+            ref = registry.receptance(spec.name, params, f, load_case=case, **dict(run, ends="semi_infinite"))
+            e = 100 * np.abs(np.abs(h) - np.abs(ref)) / np.abs(ref)
+            where = "above a sleeper" if position == "sleeper" else "at mid-span"
+            print(f"  {'load case ' + case + ', ' if len(spec.load_cases) > 1 else ''}load {where}: "
+                  f"{e[~inside].max():.2f} % / {e[inside].max():.2f} %")
+    return 0
+
+
 _COMMANDS = {"models": _cmd_models, "parameters": _cmd_parameters, "receptance": _cmd_receptance,
-             "study": _cmd_study, "impact": _cmd_impact, "export": _cmd_export}
+             "study": _cmd_study, "impact": _cmd_impact, "export": _cmd_export, "fit-ends": _cmd_fit_ends}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,8 @@ import json
 import os
 import time
 import warnings
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,7 +52,7 @@ __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "
            "fit_frequencies", "model_fit_data", "rail_ports", "pinned_pinned_scale", "FIT_BAND", "PINNED_PINNED_BAND",
            "DENSE_RESONANCE_BAND", "DECAY_BOUND_VERSIONS", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
-           "save_network", "load_network"]
+           "save_network", "load_network", "NetworkNotFittedError", "fits_refused", "fit_progress"]
 
 #: Band [Hz] the end networks are fitted on (wider than the 10 Hz - 2 kHz of the models).
 FIT_BAND = (5.0, 3000.0)
@@ -102,6 +104,39 @@ MODE_CHECK_DOFS = 3000
 
 #: Networks fitted in this process, by cache key.
 _FITTED: dict[str, "EndNetwork"] = {}
+
+#: Why a fit is refused in this context (:func:`fits_refused`), else None.
+_REFUSAL: ContextVar[str | None] = ContextVar("trackcore_end_network_fit_refusal", default=None)
+#: Where a fit in this context reports its stages (:func:`fit_progress`), else None.
+_PROGRESS = ContextVar("trackcore_end_network_fit_progress", default=None)
+
+
+class NetworkNotFittedError(ParameterError):
+    """A model with ends='semi_infinite_network' whose networks are neither shipped nor
+    in the cache, built where a fit (tens of minutes) is refused (:func:`fits_refused`)."""
+
+
+@contextmanager
+def fit_progress(report):
+    """Within it, :func:`fit_model_end_network` calls ``report(message: str)`` after each
+    stage of a fit (its largest error so far and the time taken)."""
+    token = _PROGRESS.set(report)
+    try:
+        yield
+    finally:
+        _PROGRESS.reset(token)
+
+
+@contextmanager
+def fits_refused(how_to_fit: str):
+    """Within it, :func:`fit_model_end_network` raises :class:`NetworkNotFittedError`
+    (its message ends with ``how_to_fit``) instead of fitting a network it does not find:
+    for a simulator's initialisation, which must not run for tens of minutes."""
+    token = _REFUSAL.set(how_to_fit)
+    try:
+        yield
+    finally:
+        _REFUSAL.reset(token)
 
 
 def _table1_pinned_pinned_hz() -> float:
@@ -945,22 +980,38 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
                 net.info["cache"] = origin
                 _FITTED[name] = net
                 return net
+    refusal = _REFUSAL.get()
+    if refusal is not None:
+        d = cache_directory()
+        raise NetworkNotFittedError(
+            f"ends='semi_infinite_network': no end network is fitted for {_changed(key)}: it is neither shipped "
+            f"nor in the cache ({d if d else 'none: no writable cache folder'}, file "
+            f"{name or 'of this model'}), and fitting one takes tens of minutes, refused here; {refusal}")
+    report = _PROGRESS.get()
+    what = _changed(key)
+    t0 = time.perf_counter()
+
+    def stage(i, net):
+        if report is not None:
+            report(f"end network fit for {what}: stage {i}/{len(FIT_STAGES) + 2} done, largest error on the fit "
+                   f"grid {100 * net.info['largest_fit_error']:.2f} %, {time.perf_counter() - t0:.0f} s")
+        return net
+
     w, z_right, sens, compliance = model_fit_data(system, load_dofs, end_dofs, rail_combination, pinned_pinned_hz)
     scale = pinned_pinned_scale(pinned_pinned_hz)
     common = dict(port_scale=port_scale, sensitivities=sens, impedance_weight=IMPEDANCE_WEIGHT,
                   compliance=compliance, slowest_rate=SLOWEST_RATE)
-    t0 = time.perf_counter()
-    net = fit_end_network(w, z_right, max_dofs=max_dofs, dense_band=_scaled(DENSE_RESONANCE_BAND, scale),
-                          max_iterations=FIT_ITERATIONS, **common)
+    net = stage(1, fit_end_network(w, z_right, max_dofs=max_dofs, dense_band=_scaled(DENSE_RESONANCE_BAND, scale),
+                                   max_iterations=FIT_ITERATIONS, **common))
     evaluations = net.info["iterations"]
-    for rounds, iterations in FIT_STAGES:
-        net = fit_end_network(w, z_right, start=net, max_iterations=iterations, minimax_rounds=rounds,
-                              round_iterations=iterations, **common)
+    for i, (rounds, iterations) in enumerate(FIT_STAGES, 2):
+        net = stage(i, fit_end_network(w, z_right, start=net, max_iterations=iterations, minimax_rounds=rounds,
+                                       round_iterations=iterations, **common))
         evaluations += net.info["iterations"]
-    net = fit_end_network(w, z_right, start=with_band_branches(net, np.median(np.abs(z_right[:, 0, 0])), port_scale,
-                                                               pinned_pinned_hz),
-                          max_iterations=BAND_STAGE[1], minimax_rounds=BAND_STAGE[0],
-                          round_iterations=BAND_STAGE[1], **common)
+    start = with_band_branches(net, np.median(np.abs(z_right[:, 0, 0])), port_scale, pinned_pinned_hz)
+    net = stage(len(FIT_STAGES) + 2, fit_end_network(w, z_right, start=start, max_iterations=BAND_STAGE[1],
+                                                      minimax_rounds=BAND_STAGE[0], round_iterations=BAND_STAGE[1],
+                                                      **common))
     evaluations += net.info["iterations"]
     net.info.update(fit_time_s=time.perf_counter() - t0, iterations=evaluations)
     net = _checked(net, "the fitted end network", w)
@@ -971,6 +1022,17 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
         if d:
             save_network(net, os.path.join(d, name))
     return net
+
+
+def _changed(key: dict | None) -> str:
+    """What a fit key holds beyond Table 1's parameters, in words."""
+    if key is None:
+        return "this model"
+    table1 = TrackParameters().resolved()
+    changed = [f"{k}={v!r}" for k, v in key.get("params", {}).items() if table1.get(k) != v]
+    mesh = [f"{k}={key[k]!r}" for k in ("n_sleepers", "elements_per_span", "rail_element") if k in key]
+    return (f"model {key.get('model')!r} with {', '.join(changed) or 'the Table 1 parameters'} "
+            f"({', '.join(mesh)}{', ' + key['rail_combination'] if 'rail_combination' in key else ''})")
 
 
 def _checked(net: EndNetwork, what: str, omega) -> EndNetwork:

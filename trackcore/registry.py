@@ -394,7 +394,7 @@ def state_space(name: str, params: TrackParameters | None = None, *, f_max: floa
     without reduction, else :func:`reduced_model` (band up to ``f_max`` [Hz],
     ``tolerance``) converted by :func:`trackcore.statespace.state_space_model`.  The
     full system is built first (it validates the parameters and options; ``info``
-    has its ``system_build_time_s``)."""
+    has its ``system_build_time_s``, and ``end_network_origins`` for fitted ends)."""
     spec = _system_spec(name)
     params = params or TrackParameters()
     if spec.reduction is not None:
@@ -410,6 +410,10 @@ def state_space(name: str, params: TrackParameters | None = None, *, f_max: floa
         reduced.info.setdefault("n_dofs_full", system.n_dofs)
         ss = state_space_model(reduced)
     ss.info["system_build_time_s"] = t_system
+    networks = system.info.get("end_networks") or ({"": system.info["end_network"]} if "end_network" in system.info
+                                                   else {})
+    if networks:      # where each end network came from: 'shipped', 'hit' (the disk cache), 'miss' (fitted now)
+        ss.info["end_network_origins"] = tuple(f.get("cache") for f in networks.values())
     return ss
 
 

@@ -202,6 +202,30 @@ def initialise_and_report(fmu_path: str, start_values: dict | None = None) -> di
     return dict(messages=messages, n_states=int(n_states), seconds=seconds)
 
 
+def try_initialise(fmu_path: str, start_values: dict) -> dict:
+    """Set the start values and initialise (logging on); report the call that failed
+    (None if none did), its status, the log, n_states (0 after a failure) and the seconds
+    the initialisation took."""
+    import time
+
+    from fmpy.fmi1 import FMICallException
+
+    messages = []
+    s = _session(fmu_path, messages)
+    failed, status, n_states = None, None, 0
+    try:
+        t0 = time.perf_counter()
+        try:
+            s.initialise(start_values)
+            n_states = s.fmu.getInteger([s.vr["n_states"]])[0]
+        except FMICallException as exc:
+            failed, status = exc.function, exc.status
+        seconds = time.perf_counter() - t0
+    finally:
+        s.close()
+    return dict(failed=failed, status=status, messages=messages, n_states=int(n_states), seconds=seconds)
+
+
 # ---------------------------------------------------------------------- hostile call sequences
 #: Value reference that no trackcore FMU has.
 UNKNOWN_VR = 987654

@@ -50,11 +50,12 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .. import registry
 from .._version import __version__
+from ..end_networks import NetworkNotFittedError, fits_refused
 from ..parameters import REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE, ParameterError, TrackParameters
 from ..reduction import cache, progress_text
 from ..linalg import single_blas_thread
 from ..statespace import ZohStepper
-from .variables import model_structure, model_variables, unit_definitions
+from .variables import default_parameter_value, model_structure, model_variables, unit_definitions
 
 __all__ = ["TrackSlave", "STATE_FORMAT", "SHIPPED_MODELS_FOLDER"]
 
@@ -378,6 +379,17 @@ class TrackSlave(Fmi2Slave):
         return (type(self).make_stepper.__qualname__, self.model,
                 tuple(sorted((k, repr(v)) for k, v in self._values.items())))
 
+    def _how_to_fit(self) -> str:
+        """How to fit, outside the simulator, the end networks this FMU's values need."""
+        given = [f"{k}={self._values[k]!r}" for k in self._spec.parameters
+                 if self._values[k] != default_parameter_value(k)]
+        options = [f"{k}={self._values[k]}" for k, o in self._spec.options.items()
+                   if k != "ends" and self._values[k] != o.default]
+        command = " ".join(["trackcore fit-ends", self.model] + (["--param"] + given if given else [])
+                           + (["--option"] + options if options else []))
+        return (f"fit it once outside the simulator with `{command}` (writes it to the cache folder, "
+                "$TRACKCORE_CACHE or ~/.cache/trackcore, which this FMU reads: give the simulator the same one)")
+
     def _log_reduction_progress(self, state: dict) -> None:
         """Log one step of the model-order reduction (order, factorisations, time)."""
         self.log(f"{self.instance_name}: {progress_text(state)}")
@@ -391,7 +403,8 @@ class TrackSlave(Fmi2Slave):
             _MODEL_CACHE.move_to_end(key)
             stepper, info = _MODEL_CACHE[key]
             return copy.deepcopy(stepper), dict(info)
-        stepper, info = self.make_stepper()
+        with fits_refused(self._how_to_fit()):
+            stepper, info = self.make_stepper()
         _MODEL_CACHE[key] = (copy.deepcopy(stepper), dict(info, cached=True))
         while len(_MODEL_CACHE) > _MODEL_CACHE_SIZE:
             _MODEL_CACHE.popitem(last=False)
@@ -431,13 +444,18 @@ class TrackSlave(Fmi2Slave):
                     state_space_s=t1 - t0 - t_system,
                     modal_s=t2 - t1, total_s=t2 - t0, method=ss.info.get("method", "exact state space"),
                     error_estimate=ss.info.get("max_error_estimate"),
-                    reduced_model_cache=ss.info.get("cache"), reduced_model_file=ss.info.get("cache_path"))
+                    reduced_model_cache=ss.info.get("cache"), reduced_model_file=ss.info.get("cache_path"),
+                    end_network_origins=ss.info.get("end_network_origins"))
         return stepper, info
 
     def _initialise(self) -> None:
         t0 = time.perf_counter()
         try:
             stepper, info = self._build()
+        except NetworkNotFittedError as exc:
+            self._phase = _FAILED
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            raise
         except ParameterError as exc:
             self._phase = _FAILED
             self.log(f"{self.instance_name}: invalid parameter: {exc}", Fmi2Status.error)
@@ -455,6 +473,9 @@ class TrackSlave(Fmi2Slave):
         what = info["method"]
         if info["error_estimate"]:
             what += f", estimated receptance error {100 * info['error_estimate']:.2f} %"
+        if info.get("end_network_origins"):
+            words = {"shipped": "shipped with trackcore", "hit": "read from the cache folder", "miss": "fitted"}
+            what += ", end networks " + " and ".join(sorted({words.get(o, str(o)) for o in info["end_network_origins"]}))
         if info.get("reduced_model_cache") == "hit":
             what += f", reduced model read from {info['reduced_model_file']}"
         if info["cached"]:
