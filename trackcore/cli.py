@@ -29,9 +29,11 @@ also takes the wheel-on-track FMU's wheel, contact, speed and time_step paramete
 ``fit-ends`` finds or fits the passive end networks of a model with
 ``ends=semi_infinite_network`` (Models 2-4) for the parameters and mesh given, writes a
 new fit to the cache folder ($TRACKCORE_CACHE or ~/.cache/trackcore, where builds and the
-pythonfmu FMUs look for it; a fit takes tens of minutes, its stages go to stderr) and
+pythonfmu FMUs look for it; a fit takes tens of minutes) and
 reports the network, the least decaying mode of the model with it and its receptance
 error against the exact semi-infinite ends.
+
+A fit of end networks, by any command, prints its stages on stderr.
 
 Misuse (unknown model, parameter, option, study, load case or platform; a value outside
 its range; a problem too large for the machine; an unwritable or unsupported output
@@ -51,13 +53,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import registry
+from . import end_networks, registry
 from ._version import __version__
 from .interaction import DEFAULT_F_MAX, DEFAULT_TIME_STEP, KINDS, METHODS
 from .parameters import (MAX_FREQUENCY_POINTS, PARAMETERS, NumericalError, ParameterError, TrackParameters,
                          parameter_info)
 from .reduction import progress_text
 from .system import log_frequencies
+from .user_cache import cache_directory
 
 __all__ = ["main"]
 
@@ -399,7 +402,6 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_fit_ends(args) -> int:
-    from . import end_networks
     from .analytical import pinned_pinned_frequency
     from .studies.common import PINNED_PINNED_BAND_HZ
 
@@ -411,11 +413,9 @@ def _cmd_fit_ends(args) -> int:
         raise UsageError(f"model {spec.name} has no track ends to fit (Models 2-4 have: fe2d, "
                          "fe3d_rigid_sleeper, fe3d_flexible_sleeper)")
     params = TrackParameters().replace(**_pairs(args.param, "--param"))
-    t0 = time.perf_counter()
-    with end_networks.fit_progress(lambda m: _progress(f"[{time.perf_counter() - t0:6.1f} s] {m}")):
-        system = registry.build_system(spec.name, params, **options)
+    system = registry.build_system(spec.name, params, **options)
     networks = system.info.get("end_networks") or {"": system.info["end_network"]}
-    folder = end_networks.cache_directory()
+    folder = cache_directory()
     origins = {"shipped": "shipped with trackcore", "hit": f"read from the cache folder {folder}",
                "miss": f"fitted now and written to the cache folder {folder}"}
     for name, facts in networks.items():
@@ -453,7 +453,8 @@ def main(argv: list[str] | None = None) -> int:
     status (0 success, 2 misuse or bad value)."""
     try:
         args = _parser().parse_args(argv)
-        return _COMMANDS[args.command](args)
+        with end_networks.fit_progress(_progress):      # any command can fit end networks (minutes)
+            return _COMMANDS[args.command](args)
     except SystemExit as exc:          # --help
         return int(exc.code or 0)
     except (UsageError, ParameterError, NumericalError, OSError, MemoryError) as exc:   # OSError: unwritable files

@@ -49,7 +49,7 @@ def test_pythonfmu_fmus_carry_the_package_data(fmus):
     assert any("end networks shipped with trackcore" in m for _, m in r["messages"]), r["messages"]
 
 
-def test_pythonfmu_fmu_refuses_to_fit_and_reads_a_network_fitted_outside(fmus, tmp_path, monkeypatch):
+def test_pythonfmu_fmu_refuses_to_fit_and_reads_a_network_fitted_outside(fmus, tmp_path, monkeypatch, capsys):
     """Parameters with no network: initialisation fails at once (fmi2Fatal, pythonfmu's
     only failure status for fmi2ExitInitializationMode) with a logged error naming the
     parameter and the `trackcore fit-ends` command; that command fits the network into
@@ -65,12 +65,15 @@ def test_pythonfmu_fmu_refuses_to_fit_and_reads_a_network_fitted_outside(fmus, t
     assert any("railpad_stiffness=300000000.0" in m and command in m for m in errors), refused["messages"]
     assert not list(tmp_path.glob("*.npz"))
 
-    full_name = None
     with monkeypatch.context() as short_fit:
         for name, value in (("FIT_ITERATIONS", 3), ("FIT_STAGES", ((1, 3),)), ("BAND_STAGE", (1, 3))):
             short_fit.setattr(end_networks, name, value)
         argv = command.split()[1:]
+        capsys.readouterr()
         assert main(argv) == 0
+        printed = capsys.readouterr()
+        assert printed.err.count("end network fit for model 'fe2d' with railpad_stiffness=300000000.0") == 3
+        assert f"fitted now and written to the cache folder {tmp_path}" in printed.out
         (fitted,) = tmp_path.glob("*.npz")
         key = registry.build_system("fe2d", TrackParameters(railpad_stiffness=3.0e8),
                                     **{k: v for k, v in values.items() if k != "railpad_stiffness"}
