@@ -78,9 +78,7 @@ def _driving_point(h, model, case):
 
 def _networks(system):
     """[(name, the build's network facts)]: Model 2's one network, Models 3-4's two."""
-    if "end_networks" in system.info:
-        return list(system.info["end_networks"].items())
-    return [("", system.info["end_network"])]
+    return list(end_networks.system_networks(system.info).items())
 
 
 def _ship(system, model):

@@ -12,6 +12,7 @@ Tolerances: the 1 % accuracy target (README, FMUs) for reduced-vs-full receptanc
 from __future__ import annotations
 
 import gc
+import warnings
 import weakref
 
 import numpy as np
@@ -436,3 +437,41 @@ def test_block_basis_keeping_only_m_v_projects_like_direct_products():
     for name, op in ops.items():
         direct = v.T @ (op @ v)
         np.testing.assert_allclose(basis.reduced(name), 0.5 * (direct + direct.T), rtol=0, atol=1e-10 * abs(direct).max())
+
+
+def test_reduced_response_outputs_and_condition_estimate():
+    """ReducedResponse of a random small damped system (M, K positive definite, C
+    positive semidefinite): states and outputs against dense solves of
+    (K - w^2 M + i w C) x = B at each frequency (an independent method), outputs without
+    forming the states; condition_estimate against numpy's SVD-based cond on its
+    eigenvector matrix, on an ill-conditioned matrix and a singular one."""
+    from trackcore.reduction.basis import ReducedResponse, condition_estimate
+
+    rng = np.random.default_rng(3)
+    n, m, p = 40, 2, 3
+    a = rng.standard_normal((n, n))
+    mr = a @ a.T / n + np.eye(n)
+    kr = np.diag(rng.uniform(1e2, 1e6, n)) + 0.1 * (a + a.T)
+    c = rng.standard_normal((n, 5))
+    cr = 10.0 * c @ c.T
+    br = rng.standard_normal((n, m))
+    lr = rng.standard_normal((p, n))
+    w = 2 * np.pi * np.array([3.0, 50.0, 120.0, 400.0])
+    response = ReducedResponse(mr, cr, kr, br)
+    assert response.modal
+    exact = np.stack([np.linalg.solve(kr - wi**2 * mr + 1j * wi * cr, br) for wi in w])
+    assert np.abs(response.states(w) - exact).max() <= 1e-9 * np.abs(exact).max()
+    out = np.einsum("pr,frm->fpm", lr, exact)
+    assert np.abs(response.outputs(lr, w) - out).max() <= 1e-9 * np.abs(out).max()
+
+    first_order = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(mr, kr), -np.linalg.solve(mr, cr)]])
+    vec = np.linalg.eig(first_order)[1]
+    assert condition_estimate(vec, sla.lu_factor(vec)) == pytest.approx(np.linalg.cond(vec), rel=5e-3)
+    u, _, vt = np.linalg.svd(rng.standard_normal((n, n)))
+    ill = u @ np.diag(np.geomspace(1.0, 1e-11, n)) @ vt
+    assert condition_estimate(ill, sla.lu_factor(ill)) == pytest.approx(np.linalg.cond(ill), rel=0.05)
+    singular = np.ones((n, n))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lu = sla.lu_factor(singular)
+    assert condition_estimate(singular, lu) > 1e12

@@ -414,7 +414,7 @@ def _cmd_fit_ends(args) -> int:
                          "fe3d_rigid_sleeper, fe3d_flexible_sleeper)")
     params = TrackParameters().replace(**_pairs(args.param, "--param"))
     system = registry.build_system(spec.name, params, **options)
-    networks = system.info.get("end_networks") or {"": system.info["end_network"]}
+    networks = end_networks.system_networks(system.info)
     folder = cache_directory()
     origins = {"shipped": "shipped with trackcore", "hit": f"read from the cache folder {folder}",
                "miss": f"fitted now and written to the cache folder {folder}"}

@@ -48,7 +48,7 @@ from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
 __all__ = ["EndNetwork", "joined", "fit_end_network", "fit_model_end_network", "passivity_margin", "append_networks",
-           "with_end_networks", "slowest_band_mode", "fit_load_nodes", "network_facts", "UNDAMPED_DECAY",
+           "with_end_networks", "system_networks", "slowest_band_mode", "fit_load_nodes", "network_facts", "UNDAMPED_DECAY",
            "fit_frequencies", "model_fit_data", "rail_ports", "pinned_pinned_scale", "FIT_BAND", "PINNED_PINNED_BAND",
            "DENSE_RESONANCE_BAND", "DECAY_BOUND_VERSIONS", "MAX_NETWORK_DOFS", "NETWORK_DOFS", "FIT_VERSION",
            "IMPEDANCE_WEIGHT", "FIT_ITERATIONS", "FIT_STAGES", "BAND_BRANCHES", "BAND_BRANCH_HZ", "BAND_STAGE", "fit_file_name", "with_band_branches", "SLOWEST_RATE", "FASTEST_RATE", "SHIPPED_FITS",
@@ -337,6 +337,15 @@ def fit_load_nodes(mesh) -> list[int]:
 def network_facts(net: EndNetwork) -> dict:
     """The scalar entries of a network's ``info`` (fit facts for a system's ``info``)."""
     return {k: v for k, v in net.info.items() if isinstance(v, (int, float, str))}
+
+
+def system_networks(info: dict) -> dict:
+    """The end networks' facts in a system's ``info``: rail combination name ->
+    :func:`network_facts` (Models 3-4: 'symmetric', 'antisymmetric'; Model 2: '');
+    empty for a model without fitted ends."""
+    if "end_networks" in info:
+        return dict(info["end_networks"])
+    return {"": info["end_network"]} if "end_network" in info else {}
 
 
 def slowest_band_mode(system: SecondOrderSystem, band_hz=FIT_BAND) -> tuple[float, float]:

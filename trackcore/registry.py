@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from . import analytical
+from .end_networks import system_networks
 from .linalg import single_blas_thread
 from .models import ballast, fe2d, fe3d, two_dof
 from .parameters import (FREQUENCY_RANGE, MAX_FREQUENCY_POINTS, TABLE1_PARAMETERS, ModelOption, NumericalError,
@@ -410,8 +411,7 @@ def state_space(name: str, params: TrackParameters | None = None, *, f_max: floa
         reduced.info.setdefault("n_dofs_full", system.n_dofs)
         ss = state_space_model(reduced)
     ss.info["system_build_time_s"] = t_system
-    networks = system.info.get("end_networks") or ({"": system.info["end_network"]} if "end_network" in system.info
-                                                   else {})
+    networks = system_networks(system.info)
     if networks:      # where each end network came from: 'shipped', 'hit' (the disk cache), 'miss' (fitted now)
         ss.info["end_network_origins"] = tuple(f.get("cache") for f in networks.values())
     return ss

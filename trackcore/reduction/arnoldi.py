@@ -22,7 +22,7 @@ from ..linalg import small_pages
 from ..parameters import ParameterError
 from ..system import SecondOrderSystem, log_frequencies
 from .basis import (Basis, ReducedSystem, check_band, check_frequencies, check_integers, dynamic_stiffness, factorizer,
-                    finish, receptance_error, reduced_response, system_operators)
+                    ReducedResponse, finish, receptance_error, system_operators)
 from .substructure import BayOperator, bay_structure
 
 __all__ = ["arnoldi_reduce", "default_workers", "FACTORIZATIONS"]
@@ -274,15 +274,15 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
             mats = {k: basis.reduced(k) for k in ops}
             kr = mats["K"] + (1j * mats["Kh"] if "Kh" in mats else 0)
             br = basis.V[:, :r].T @ B
-            xr = reduced_response(mats["M"], mats["C"], kr, br, w_grid)
-            h = np.einsum("pr,frm->fpm", br.T, xr)
+            response = ReducedResponse(mats["M"], mats["C"], kr, br)
+            h = response.outputs(br.T, w_grid)
             coords = np.hstack([basis.PV["M"][:, :r].T @ s for s in small_coords])     # V^T M s
             q, sv, _ = np.linalg.svd(coords, full_matrices=False)
             q = q[:, sv > 1e-8 * sv.max()]
             sm = {k: q.T @ a @ q for k, a in mats.items()}
             ks = sm["K"] + (1j * sm["Kh"] if "Kh" in sm else 0)
             bs = q.T @ br
-            hs = np.einsum("pr,frm->fpm", bs.T, reduced_response(sm["M"], sm["C"], ks, bs, w_grid))
+            hs = ReducedResponse(sm["M"], sm["C"], ks, bs).outputs(bs.T, w_grid)
             estimate = float(receptance_error(hs, h).max())
             if progress is not None:
                 progress(dict(stage="estimate", n_factorizations=len(shifts), shift_hz=shifts[-1] / (2 * np.pi),
@@ -292,7 +292,7 @@ def arnoldi_reduce(system: SecondOrderSystem, *, f_min: float = 10.0, f_max: flo
                 break
             # next round: the largest scaled Galerkin residuals, apart from each other and earlier points
             wr = w_grid[res_idx]
-            xx = xr[res_idx].transpose(1, 0, 2).reshape(r, -1)           # (r, nw * m)
+            xx = response.states(wr).transpose(1, 0, 2).reshape(r, -1)  # (r, nw * m)
             wrep = np.repeat(wr, B.shape[1])
             vx = basis.V[:, :r] @ xx                                      # (n, nw * m)
             zvx = _real_times(ops["K"], vx) - wrep**2 * (basis.PV["M"][:, :r] @ xx) \
