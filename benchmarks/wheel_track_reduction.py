@@ -22,7 +22,8 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-from trackcore.interaction import build_track, clear_cache
+from trackcore.interaction import build_track
+from trackcore.interaction.track import clear_cache
 from trackcore.reduction import arnoldi, basis
 
 MODELS = ("fe2d", "fe3d_rigid_sleeper", "fe3d_flexible_sleeper")
@@ -75,7 +76,7 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", choices=MODELS, default=list(MODELS))
     args = ap.parse_args(argv)
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
-    print(f"{'model':24s} {'dofs->states':>14s} {'steps':>5s} {'before [s]':>10s} {'now [s]':>8s} "
+    print(f"{'model':24s} {'states':>14s} {'steps':>5s} {'before [s]':>10s} {'now [s]':>8s} "
           f"{'now/before':>10s} {'estimates (before, now)':>24s}")
     for model in args.only:
         before = reduce_once(model, BeforeResponse)
