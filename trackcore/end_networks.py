@@ -967,7 +967,8 @@ def fit_model_end_network(system: SecondOrderSystem, load_dofs, end_dofs, *, por
     the band resonances are dense (:func:`pinned_pinned_scale`; default Table 1's).
     Per ``key`` (JSON-able: what determines the fit) taken from this process, the shipped
     networks (:data:`SHIPPED_FITS`) or the disk cache (``$TRACKCORE_CACHE`` or
-    ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes) and cached;
+    ~/.cache/trackcore), else fitted (:data:`FIT_STAGES`, minutes; stages reported under
+    :func:`fit_progress`, refused under :func:`fits_refused`) and cached;
     ``info["cache"]`` says which ('shipped', 'hit', 'miss'; 'process' for a network this
     process fitted earlier)."""
     if len(system.boundary) != 1 or tuple(system.boundary[0].dofs) != tuple(end_dofs):
