@@ -57,7 +57,7 @@ from . import end_networks, registry
 from ._version import __version__
 from .interaction import DEFAULT_F_MAX, DEFAULT_TIME_STEP, KINDS, METHODS
 from .parameters import (MAX_FREQUENCY_POINTS, PARAMETERS, NumericalError, ParameterError, TrackParameters,
-                         parameter_info)
+                         changed_from_table1, parameter_info)
 from .reduction import progress_text
 from .system import log_frequencies
 from .user_cache import cache_directory
@@ -271,8 +271,7 @@ def _cmd_receptance(args) -> int:
 def _description(spec, params: TrackParameters, options: dict, load_case) -> list[str]:
     """What a receptance was computed with: the model, the parameters that differ from
     Table 1 (all others at their defaults) and every option's value."""
-    default = TrackParameters().resolved()
-    changed = [f"{k}={v:g}" for k, v in params.resolved().items() if v != default[k]]
+    changed = [f"{k}={v:g}" for k, v in changed_from_table1(params.resolved()).items()]
     opts = registry.parse_options(spec.name, options)
     lines = [f"trackcore {__version__} receptance {spec.name} ({spec.title}), m/N",
              "parameters: " + (", ".join(changed) + "; others " if changed else "") + "Table 1 defaults"]

@@ -43,7 +43,7 @@ import scipy.sparse.linalg as spla
 
 from .analytical import pinned_pinned_frequency
 from .linalg import single_blas_thread
-from .parameters import NumericalError, ParameterError, TrackParameters
+from .parameters import NumericalError, ParameterError, TrackParameters, changed_from_table1
 from .system import SecondOrderSystem
 from .user_cache import cache_directory
 
@@ -1038,8 +1038,7 @@ def _changed(key: dict | None) -> str:
     """What a fit key holds beyond Table 1's parameters, in words."""
     if key is None:
         return "this model"
-    table1 = TrackParameters().resolved()
-    changed = [f"{k}={v!r}" for k, v in key.get("params", {}).items() if table1.get(k) != v]
+    changed = [f"{k}={v!r}" for k, v in changed_from_table1(key.get("params", {})).items()]
     mesh = [f"{k}={key[k]!r}" for k in ("n_sleepers", "elements_per_span", "rail_element") if k in key]
     return (f"model {key.get('model')!r} with {', '.join(changed) or 'the Table 1 parameters'} "
             f"({', '.join(mesh)}{', ' + key['rail_combination'] if 'rail_combination' in key else ''})")

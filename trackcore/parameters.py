@@ -30,6 +30,7 @@ __all__ = [
     "parameter_info",
     "SpringDashpot",
     "TrackParameters",
+    "changed_from_table1",
     "ModelInputs",
     "table2_inputs",
     "TABLE2_MODELS",
@@ -486,6 +487,13 @@ class TrackParameters:
             if getattr(self, _DAMPING_PAIRS[damping]) is None:
                 changes[damping] = layer.damping * math.sqrt(new / layer.stiffness)
         return self.replace(**changes)
+
+
+def changed_from_table1(values: dict) -> dict:
+    """The entries of ``values`` (parameter name -> SI value, the damping defaults
+    resolved as :meth:`TrackParameters.resolved` gives them) that differ from Table 1's."""
+    table1 = TrackParameters().resolved()
+    return {k: v for k, v in values.items() if table1.get(k) != v}
 
 
 # ---------------------------------------------------------------------- Table 2

@@ -24,7 +24,7 @@ from .end_networks import system_networks
 from .linalg import single_blas_thread
 from .models import ballast, fe2d, fe3d, two_dof
 from .parameters import (FREQUENCY_RANGE, MAX_FREQUENCY_POINTS, TABLE1_PARAMETERS, ModelOption, NumericalError,
-                         ParameterError, ResourceError, TrackParameters)
+                         ParameterError, ResourceError, TrackParameters, changed_from_table1)
 from .reduction import ReducedSystem, reduce
 from .reduction import cache as cache_module
 from .statespace import StateSpace, state_space_model
@@ -306,8 +306,7 @@ def check_receptance(name: str, h: np.ndarray, frequencies_hz, params: TrackPara
 def _non_default(params: TrackParameters | None) -> str:
     if params is None:
         return ""
-    default = TrackParameters().resolved()
-    changed = [f"{k}={v!r}" for k, v in params.resolved().items() if v != default[k]]
+    changed = [f"{k}={v!r}" for k, v in changed_from_table1(params.resolved()).items()]
     return f" (parameters changed: {', '.join(changed)})" if changed else ""
 
 

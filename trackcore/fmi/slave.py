@@ -51,11 +51,12 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 from .. import registry
 from .._version import __version__
 from ..end_networks import NetworkNotFittedError, fits_refused
-from ..parameters import REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE, ParameterError, TrackParameters
+from ..parameters import (REDUCTION_F_MAX_RANGE, REDUCTION_TOLERANCE_RANGE, ParameterError, TrackParameters,
+                          changed_from_table1)
 from ..reduction import cache, progress_text
 from ..linalg import single_blas_thread
 from ..statespace import ZohStepper
-from .variables import default_parameter_value, model_structure, model_variables, unit_definitions
+from .variables import model_structure, model_variables, unit_definitions
 
 __all__ = ["TrackSlave", "STATE_FORMAT", "SHIPPED_MODELS_FOLDER"]
 
@@ -381,8 +382,8 @@ class TrackSlave(Fmi2Slave):
 
     def _how_to_fit(self) -> str:
         """How to fit, outside the simulator, the end networks this FMU's values need."""
-        given = [f"{k}={self._values[k]!r}" for k in self._spec.parameters
-                 if self._values[k] != default_parameter_value(k)]
+        values = {k: self._values[k] for k in self._spec.parameters}
+        given = [f"{k}={v!r}" for k, v in changed_from_table1(values).items()]
         options = [f"{k}={self._values[k]}" for k, o in self._spec.options.items()
                    if k != "ends" and self._values[k] != o.default]
         command = " ".join(["trackcore fit-ends", self.model] + (["--param"] + given if given else [])

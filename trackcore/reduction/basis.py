@@ -378,8 +378,7 @@ class ReducedResponse:
     def states(self, w) -> np.ndarray:
         """x_r (n_freq, r, m) at angular frequencies w [rad/s]."""
         if self.modal:
-            return np.einsum("ik,fk,km->fim", self.shapes, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.g,
-                             optimize=True)
+            return self._modal(self.shapes, w)
         z = self.kr[None] - (w**2)[:, None, None] * self.mr[None] + 1j * w[:, None, None] * self.cr[None]
         return np.linalg.solve(z, np.broadcast_to(self.br, (w.size,) + self.br.shape))
 
@@ -387,9 +386,12 @@ class ReducedResponse:
         """L_r x_r (n_freq, p, m) at angular frequencies w [rad/s], for outputs L_r (p, r):
         without forming x_r (O(p m r) per frequency)."""
         if self.modal:
-            return np.einsum("pk,fk,km->fpm", lr @ self.shapes, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.g,
-                             optimize=True)
+            return self._modal(lr @ self.shapes, w)
         return np.einsum("pr,frm->fpm", lr, self.states(w))
+
+    def _modal(self, rows, w) -> np.ndarray:
+        """sum_k rows[:, k] g_k / (i w - lambda_k): (n_freq, len(rows), m)."""
+        return np.einsum("ik,fk,km->fim", rows, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.g, optimize=True)
 
 
 def reduced_response(mr, cr, kr, br, w) -> np.ndarray:
